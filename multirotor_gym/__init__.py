@@ -1,0 +1,37 @@
+"""multirotor_gym: multirotor flight dynamics (Hopwood et al., J. Aircraft 2025) for
+control and reinforcement learning."""
+
+from multirotor_gym.physics import (
+    compact_wrench,
+    make_state,
+    rotor_torque,
+    rotor_wrench,
+    state_derivative,
+    step,
+    trim,
+)
+from multirotor_gym.vehicles import (
+    COEFFICIENT_NAMES,
+    RotorCoefficients,
+    VehicleSpec,
+    get_vehicle,
+    list_vehicles,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "COEFFICIENT_NAMES",
+    "RotorCoefficients",
+    "VehicleSpec",
+    "__version__",
+    "compact_wrench",
+    "get_vehicle",
+    "list_vehicles",
+    "make_state",
+    "rotor_torque",
+    "rotor_wrench",
+    "state_derivative",
+    "step",
+    "trim",
+]
