@@ -208,7 +208,7 @@ class MultirotorRenderer:
         self.fig = Figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI, facecolor="white")
         self.canvas = FigureCanvasAgg(self.fig)
         # The bottom strip is left to the legend so it never covers tick labels.
-        bottom = 0.07 if legend else 0.0
+        bottom = min(max(0.07, 24.0 / h), 0.3) if legend else 0.0
         ax = self.fig.add_axes((0.0, bottom, 1.0, 1.0 - bottom), projection="3d")
         self.ax = ax
         ax.set_box_aspect((1.0, 1.0, 1.0), zoom=0.95)
