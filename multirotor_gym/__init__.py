@@ -20,8 +20,13 @@ from multirotor_gym.vehicles import (
 
 __version__ = "0.1.0"
 
+from multirotor_gym.envs import ENV_IDS, register_envs  # noqa: E402  (after the physics imports)
+
+register_envs()
+
 __all__ = [
     "COEFFICIENT_NAMES",
+    "ENV_IDS",
     "RotorCoefficients",
     "VehicleSpec",
     "__version__",

@@ -20,6 +20,7 @@ from multirotor_gym.vehicles.spec import VehicleSpec
 DEFAULT_PHYSICS_HZ = 500.0
 #: Batches at least this large use the multi-threaded kernel.
 PARALLEL_THRESHOLD = 128
+_STILL_AIR = np.zeros(3)
 
 
 def _prepare(spec, state, voltage, wind, model, params):
@@ -27,12 +28,12 @@ def _prepare(spec, state, voltage, wind, model, params):
     state = np.asarray(state, dtype=np.float64)
     if state.ndim == 0 or state.shape[-1] != N_BODY + n:
         raise ValueError(f"state must have last axis {N_BODY + n} for {n} rotors, got shape {state.shape}")
-    arrays = {
-        "state": state,
-        "voltage": as_float_array("voltage", voltage, n),
-        "wind": as_float_array("wind", np.zeros(3) if wind is None else wind, 3),
-    }
-    batch, (x, volt, wnd) = flatten_batch(arrays)
+    voltage = as_float_array("voltage", voltage, n)
+    wind = as_float_array("wind", _STILL_AIR if wind is None else wind, 3)
+    if state.ndim == 1 and voltage.ndim == 1 and wind.ndim == 1:  # one vehicle: skip broadcasting
+        batch, x, volt, wnd = (), state.reshape(1, -1), voltage.reshape(1, -1), wind.reshape(1, -1)
+    else:
+        batch, (x, volt, wnd) = flatten_batch({"state": state, "voltage": voltage, "wind": wind})
     prm = batch_params(params_of(spec, model) if params is None else params, x.shape[0])
     if prm.shape[1] != kernels.ROTORS + 4 * n:
         raise ValueError(f"params rows must have {kernels.ROTORS + 4 * n} entries, got {prm.shape[1]}")
@@ -83,7 +84,7 @@ def step(
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     batch, x, volt, wnd, prm = _prepare(spec, state, voltage, wind, model, params)
-    x = x.copy() if np.shares_memory(x, state) else x
+    x = np.array(x, dtype=np.float64, order="C")  # never integrate the caller's array in place
     step_inplace(x, volt, wnd, prm, float(dt), int(substeps))
     return x.reshape(batch + (x.shape[1],))
 

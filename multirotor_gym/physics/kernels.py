@@ -41,7 +41,10 @@ from multirotor_gym.physics.params import (
     VMIN,
 )
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+# Fast-math without the no-NaN/no-inf assumptions: a diverging state must still
+# come back as NaN/inf so that callers can detect it.
+_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+_JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)
 
 # Coefficient indices as plain module constants (numba freezes globals).
 CHmux, CHmu0mux, CHmux2, CHmuxmuz = _CI["CHmux"], _CI["CHmu0mux"], _CI["CHmux2"], _CI["CHmuxmuz"]

@@ -1,0 +1,380 @@
+"""Batched episode logic shared by the single env and the native vector env.
+
+`Task` subclasses (one per env id, in their own files) say how episodes start,
+what the reference is and how it moves, which extra observations the policy
+gets and how the reward is shaped. `EpisodeBatch` runs B episodes of one task
+on a `BatchedSimulation`: action mapping, observation assembly, reward,
+termination and info. The single env is an `EpisodeBatch` with B = 1, which is
+why single and vector envs give identical trajectories for identical seeds.
+
+Observation (float32), in this order:
+
+====================  ======  ==================================================
+block                 size    meaning
+====================  ======  ==================================================
+position error        3       target - position, world NED [m], clipped to +-2 bound
+velocity              3       CG velocity, world NED [m/s], clipped to +-40
+attitude              9       rotation matrix body -> world, rows r1, r2, r3
+body rates            3       p, q, r [rad/s], clipped to +-50
+rotor speeds          N       Omega_i / Omega_hover - 1 (0 at hover), in [-1, 4]
+previous action       N       last action in [-1, 1]
+task block            k       see each task (waypoints, reference preview, ...)
+====================  ======  ==================================================
+
+Action: one value per rotor in [-1, 1] (values beyond are clipped), mapped
+affinely to the motor voltage v_i = V_min + (a_i + 1) / 2 (V_max - V_min)
+(per env: battery randomization changes V_max). NaN/inf, wrong shapes and
+non-numeric dtypes raise ValueError.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from multirotor_gym.envs.simulation import BatchedSimulation
+from multirotor_gym.physics.state import N_BODY
+
+MAX_RATE = 50.0  # rad/s: beyond this the episode is called diverged
+MAX_SPEED = 60.0  # m/s
+VELOCITY_BOUND = 40.0
+TERMINATION_REASONS = ("", "ground_contact", "out_of_bounds", "diverged")
+_REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
+
+#: Default reward weights (per control step); tasks override and users pass `reward_weights=`.
+#: Penalties are capped (CAPS) so that a step survived is worth more than the
+#: worst shaping penalty: the policy must never prefer crashing early.
+DEFAULT_REWARD_WEIGHTS = {
+    "alive": 2.0,  # per step survived
+    "position": 1.0,  # * 2 tanh(|position error| / 2 m): ~|e| near the target, at most 2
+    "precision": 1.0,  # bonus * exp(-|position error| / 0.1 m)
+    "velocity": 0.1,  # * min(|velocity - reference velocity|, 10 m/s)
+    "attitude": 0.2,  # * (1 - cos tilt)
+    "rate": 0.05,  # * min(|body rates|, 10 rad/s)
+    "smoothness": 0.1,  # * mean (a - a_prev)^2
+    "energy": 0.02,  # * min(electrical power / hover power, 5)
+    "crash": 10.0,  # once, on termination
+}
+PRECISION_SCALE = 0.1  # m
+POSITION_CAP = 2.0  # m
+
+
+COMMON_TERMS = ("position", "precision", "velocity", "attitude", "rate", "smoothness", "energy")
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _common_terms(x, rot, v_world, power, err, vel_ref, action, prev_action, hover_power, bound, ceiling,
+                  weights, terms, reason):
+    """Per env: the weighted shaped reward components of COMMON_TERMS (-weight * capped
+    penalty; +weight * bonus for "precision")
+    and the termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
+    n = action.shape[1]
+    for b in range(x.shape[0]):
+        e = math.sqrt(err[b, 0] ** 2 + err[b, 1] ** 2 + err[b, 2] ** 2)
+        dv = 0.0
+        for i in range(3):
+            dv += (v_world[b, i] - vel_ref[b, i]) ** 2
+        smooth = 0.0
+        for i in range(n):
+            smooth += (action[b, i] - prev_action[b, i]) ** 2
+        terms[b, 0] = -weights[0] * POSITION_CAP * math.tanh(e / POSITION_CAP)
+        terms[b, 1] = weights[1] * math.exp(-e / PRECISION_SCALE)
+        terms[b, 2] = -weights[2] * min(math.sqrt(dv), 10.0)
+        terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
+        terms[b, 4] = -weights[4] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 10.0)
+        terms[b, 5] = -weights[5] * smooth / n
+        terms[b, 6] = -weights[6] * min(power[b] / hover_power, 5.0)
+        code = 0
+        if e > bound or -x[b, 2] > ceiling:
+            code = 2
+        if -x[b, 2] <= 0.0:
+            code = 1
+        finite = True
+        for j in range(x.shape[1]):
+            if not math.isfinite(x[b, j]):
+                finite = False
+        speed = max(abs(x[b, 3]), abs(x[b, 4]), abs(x[b, 5]))
+        rate = max(abs(x[b, 10]), abs(x[b, 11]), abs(x[b, 12]))
+        if not finite or speed > MAX_SPEED or rate > MAX_RATE:
+            code = 3
+            for k in range(terms.shape[1]):
+                terms[b, k] = 0.0  # no meaningful shaping on a diverged state
+        reason[b] = code
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _info_terms(x, air, err, nu0, radius, out):
+    """Per env: |position error|, airspeed, the model-validity flags (vortex-ring
+    risk, advance ratio > 0.5, a rotor stopped) and |body rates|."""
+    for b in range(x.shape[0]):
+        out[b, 0] = math.sqrt(err[b, 0] ** 2 + err[b, 1] ** 2 + err[b, 2] ** 2)
+        horizontal = math.sqrt(air[b, 0] ** 2 + air[b, 1] ** 2)
+        out[b, 1] = math.sqrt(horizontal**2 + air[b, 2] ** 2)
+        slowest = x[b, 13]
+        for j in range(14, x.shape[1]):
+            slowest = min(slowest, x[b, j])
+        # Errata note: descent faster than nu0/2 approaches the vortex-ring state;
+        # the advance ratio is valid up to about 0.5; a rotor held at zero speed
+        # means the command asked for a negative speed.
+        out[b, 2] = 1.0 if air[b, 2] > 0.5 * nu0 else 0.0
+        out[b, 3] = 1.0 if horizontal > 0.5 * radius * slowest else 0.0
+        out[b, 4] = 1.0 if slowest <= 0.0 else 0.0
+        out[b, 5] = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
+
+
+class Task:
+    """Base class of a batched task. Subclasses set `extra_obs_dim` and implement
+    `sample_episode` and (optionally) `advance`, `extra_obs`, `reward_terms`."""
+
+    name = "task"
+    default_episode_seconds = 10.0
+    extra_obs_dim = 0
+    #: Flight volume: |position error| above this ends the episode [m].
+    bound = 20.0
+    ceiling = 100.0  # m altitude
+    reward_weights: dict[str, float] = {}
+
+    @classmethod
+    def prepare_options(cls, options: dict[str, Any]) -> dict[str, Any]:
+        """Adjust the env keyword arguments before anything is built (e.g. a task's
+        default wind). Returns the arguments to use."""
+        return options
+
+    def __init__(self, sim: BatchedSimulation, **options: Any) -> None:
+        if options:
+            raise TypeError(f"{type(self).__name__} got unknown option(s) {sorted(options)}")
+        self.sim = sim
+        B = sim.num_envs
+        self.target = np.zeros((B, 3))
+        self.velocity_ref = np.zeros((B, 3))
+        self.acceleration_ref = np.zeros((B, 3))
+        self.yaw_ref = np.zeros(B)
+
+    # -- to implement ------------------------------------------------------
+    def sample_episode(self, index: np.ndarray, rng) -> np.ndarray:
+        """Draw targets/references for envs ``index`` and return their initial states
+        (len(index), 13+N). ``rng`` is a Generator-like view whose first axis is the env."""
+        raise NotImplementedError
+
+    def advance(self) -> None:
+        """Move references after a control step (`sim.time` already advanced)."""
+
+    def extra_obs(self) -> np.ndarray:
+        return np.zeros((self.sim.num_envs, 0))
+
+    def extra_obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.full(self.extra_obs_dim, -np.inf), np.full(self.extra_obs_dim, np.inf)
+
+    def reward_terms(self) -> dict[str, np.ndarray]:
+        """Task-specific penalties (positive numbers, weighted by `reward_weights`)."""
+        return {}
+
+    def success(self, error: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        """Per env: is the vehicle doing what the task asks right now (for evaluation)?
+        ``error`` is |position error| [m] and ``rate`` |body rates| [rad/s], per env."""
+        return error < 0.1
+
+    # -- shared ------------------------------------------------------------
+    def position_error(self) -> np.ndarray:
+        return self.target - self.sim.position
+
+    def reference(self) -> dict[str, np.ndarray]:
+        """Current reference for model-based controllers (world NED): position
+        (NaN entries = axis not tracked), velocity, acceleration, yaw."""
+        return {"position": self.target, "velocity": self.velocity_ref, "acceleration": self.acceleration_ref,
+                "yaw": self.yaw_ref}
+
+
+class EpisodeBatch:
+    """B episodes of one task: the engine behind both env classes."""
+
+    def __init__(self, task_class: type[Task], num_envs: int = 1, **kwargs: Any) -> None:
+        self._build(task_class, num_envs, **task_class.prepare_options(dict(kwargs)))
+
+    def _build(self, task_class: type[Task], num_envs: int, *, vehicle="quad_x", model: str = "model1",
+               wind=None, control_hz: float = 100.0, physics_hz: float = 500.0,
+               episode_seconds: float | None = None, randomize=None, obs_noise: float = 0.0,
+               reward_weights: dict[str, float] | None = None, **task_options: Any) -> None:
+        from multirotor_gym.wind import make_wind
+
+        wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
+        self.sim = BatchedSimulation(vehicle, num_envs, model, control_hz, physics_hz, wind_model, randomize)
+        self.task = task_class(self.sim, **task_options)
+        seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
+        if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+            raise ValueError(f"episode_seconds must be a positive number, got {seconds!r}")
+        self.max_steps = max(1, int(round(seconds * control_hz)))
+        if not (isinstance(obs_noise, (int, float)) and math.isfinite(obs_noise) and obs_noise >= 0):
+            raise ValueError(f"obs_noise must be a number >= 0 (std of Gaussian noise), got {obs_noise!r}")
+        self.obs_noise = float(obs_noise)
+        weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
+        for key, value in (reward_weights or {}).items():
+            if key not in weights:
+                raise ValueError(f"unknown reward weight {key!r}; valid: {sorted(weights)}")
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"reward weight {key!r} must be a finite number, got {value!r}")
+            weights[key] = float(value)
+        self.weights = weights
+
+        spec = self.sim.spec
+        n, B = spec.num_rotors, num_envs
+        self.num_rotors = n
+        self.prev_action = np.zeros((B, n))
+        self.steps = np.zeros(B, dtype=np.int64)
+        self.hover_power = self._hover_power()
+        self._terms = np.zeros((B, len(COMMON_TERMS)))
+        self._weight_vector = np.array([weights[k] for k in COMMON_TERMS])
+        self._volt_mid = np.zeros((B, 1))
+        self._volt_half = np.zeros((B, 1))
+        self._info_out = np.zeros((B, 6))
+        self._reason = np.zeros(B, dtype=np.int64)
+        self.components: dict[str, np.ndarray] = {}
+        omega_max = spec.voltage_max / spec.k_v / self.sim.hover_speed  # no-load speed at V_max, normalised
+        lo_x, hi_x = self.task.extra_obs_bounds()
+        b = 2 * self.task.bound
+        self.obs_low = np.concatenate([np.full(3, -b), np.full(3, -VELOCITY_BOUND), np.full(9, -1.0),
+                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x])
+        self.obs_high = np.concatenate([np.full(3, b), np.full(3, VELOCITY_BOUND), np.full(9, 1.0),
+                                        np.full(3, MAX_RATE), np.full(n, max(4.0, omega_max)), np.full(n, 1.0),
+                                        hi_x])
+        self.obs_dim = self.obs_low.size
+
+    def _hover_power(self) -> float:
+        from multirotor_gym.physics.motor import electrical_power
+        from multirotor_gym.physics.trim import trim
+
+        t = trim(self.sim.spec, model=self.sim.model)
+        return float(electrical_power(self.sim.spec, t.rotor_speed, t.voltage).sum())
+
+    # -- episode control ---------------------------------------------------------
+    def reset(self, index: np.ndarray) -> None:
+        index = np.asarray(index, dtype=np.int64)
+        states = self.task.sample_episode(index, self.sim.random.view(index))
+        self.sim.reset_envs(index, states)
+        self.prev_action[index] = 0.0
+        self.steps[index] = 0
+        self._reason[index] = 0
+        vmin, vmax = self.sim.voltage_limits()  # per env: battery randomization moves V_max
+        self._volt_mid[index] = (0.5 * (vmin + vmax))[index, None]
+        self._volt_half[index] = (0.5 * (vmax - vmin))[index, None]
+
+    def check_action(self, action, batch: bool) -> np.ndarray:
+        shape = (self.sim.num_envs, self.num_rotors) if batch else (self.num_rotors,)
+        arr = np.asarray(action)
+        if arr.dtype.kind not in "fiu" or arr.dtype == np.bool_:
+            raise ValueError(f"action must be a real numeric array, got dtype {arr.dtype}")
+        if arr.shape != shape:
+            raise ValueError(f"action must have shape {shape} (one value per rotor in [-1, 1]), got {arr.shape}")
+        arr = arr.astype(np.float64, copy=False)
+        if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
+            raise ValueError("action contains NaN or inf; expected values in [-1, 1]")
+        return np.minimum(np.maximum(arr, -1.0), 1.0).reshape(self.sim.num_envs, self.num_rotors)
+
+    def step(self, action: np.ndarray):
+        """Advance all envs one control step with a checked (B, N) action.
+        Returns (reward, terminated, truncated, reason_codes)."""
+        self.sim.step(self._volt_mid + action * self._volt_half)
+        self.task.advance()
+        self.steps += 1
+        sim, w = self.sim, self.weights
+        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, self.task.position_error(),
+                      self.task.velocity_ref, action, self.prev_action, self.hover_power, self.task.bound,
+                      self.task.ceiling, self._weight_vector, self._terms, self._reason)
+        reason = self._reason.copy()
+        terminated = reason > 0
+        terms = self._terms.copy()
+        running = (reason != 3).astype(np.float64)  # a diverged env gets only the crash penalty
+        reward = terms.sum(axis=1) + w["alive"] * running - w["crash"] * terminated
+        components = {name: terms[:, k] for k, name in enumerate(COMMON_TERMS)}
+        for name, value in self.task.reward_terms().items():
+            components[name] = -w[name] * running * np.nan_to_num(value)
+            reward += components[name]
+        components["alive"] = w["alive"] * running
+        components["crash"] = -w["crash"] * terminated
+        self.components = components
+        self.prev_action[:] = action
+        truncated = (self.steps >= self.max_steps) & ~terminated
+        return reward, terminated, truncated, reason
+
+    # -- observation and info ------------------------------------------------------
+    def observation(self) -> np.ndarray:
+        sim = self.sim
+        obs = np.concatenate(
+            [
+                self.task.position_error(),
+                sim.velocity_world,
+                sim.rotation.reshape(-1, 9),
+                sim.rates,
+                sim.rotor_speed / sim.hover_speed - 1.0,
+                self.prev_action,
+                self.task.extra_obs(),
+            ],
+            axis=1,
+        )
+        if self.obs_noise > 0:
+            obs += self.obs_noise * sim.random.standard_normal((sim.num_envs, obs.shape[1]))
+        if not np.isfinite(obs).all():  # a diverged env: keep the observation inside the space
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        np.maximum(obs, self.obs_low, out=obs)
+        np.minimum(obs, self.obs_high, out=obs)
+        return obs.astype(np.float32)
+
+    def info(self, reason: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Per-env arrays: reward components, errors, airspeed, electrical quantities,
+        validity flags of the model and the termination reason."""
+        sim = self.sim
+        out = self._info_out
+        _info_terms(sim.state, sim.air_velocity, self.task.position_error(), sim.spec.nu0, sim.spec.rotor_radius, out)
+        info = {
+            "position_error": out[:, 0].copy(),
+            "airspeed": out[:, 1].copy(),
+            "voltage": sim.voltage.copy(),
+            "current": sim.current.copy(),
+            "power": sim.power.copy(),
+            "success": self.task.success(out[:, 0], out[:, 5]),
+            "vortex_ring_risk": out[:, 2] > 0,
+            "advance_ratio_exceeded": out[:, 3] > 0,
+            "rotor_stopped": out[:, 4] > 0,
+        }
+        for key, value in self.components.items():
+            info[f"reward_{key}"] = value
+        info["termination"] = _REASON_NAMES[self._reason if reason is None else reason]
+        return info
+
+
+def initial_state_near_hover(sim: BatchedSimulation, rng, centre: np.ndarray, radius: float, tilt_max: float,
+                             rate_max: float, speed_max: float, rotor_spread: float) -> np.ndarray:
+    """Random initial states around ``centre`` (k, 3): position in a ball of
+    ``radius``, tilt up to ``tilt_max`` [rad] about a random horizontal axis,
+    random yaw, rates up to ``rate_max`` per axis, velocity up to ``speed_max``
+    per axis, rotor speeds hover * (1 +- rotor_spread)."""
+    k = len(centre)
+    n = sim.num_rotors
+    direction = rng.standard_normal((k, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    position = centre + direction * radius * np.cbrt(rng.uniform(0, 1, (k, 1)))
+    tilt = tilt_max * np.sqrt(rng.uniform(0, 1, (k,)))
+    axis_angle = rng.uniform(0, 2 * np.pi, (k,))
+    yaw = rng.uniform(-np.pi, np.pi, (k,))
+    # quaternion = yaw about world z, then tilt about a horizontal body axis.
+    qy = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=1)
+    s = np.sin(tilt / 2)
+    qt = np.stack([np.cos(tilt / 2), s * np.cos(axis_angle), s * np.sin(axis_angle), 0 * tilt], axis=1)
+    quat = _quat_mul(qy, qt)
+    state = np.zeros((k, N_BODY + n))
+    state[:, 0:3] = position
+    state[:, 3:6] = rng.uniform(-speed_max, speed_max, (k, 3))
+    state[:, 6:10] = quat
+    state[:, 10:13] = rng.uniform(-rate_max, rate_max, (k, 3))
+    state[:, N_BODY:] = sim.hover_speed * (1.0 + rng.uniform(-rotor_spread, rotor_spread, (k, n)))
+    return state
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)

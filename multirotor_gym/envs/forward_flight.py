@@ -1,0 +1,145 @@
+"""ForwardFlight-v0: track a commanded airspeed and heading at constant altitude.
+
+Commands: airspeed V_cmd in [``min_airspeed``, ``max_airspeed``] (0 to 18 m/s,
+the paper's envelope) and heading psi_cmd, redrawn every ``command_period``
+(5 s); the altitude to hold is 10 m. Episode start: the level-flight trim
+(`multirotor_gym.physics.trim`) at the first command, interpolated from a table
+of trims at 1 m/s spacing. Episode: 20 s. Wide-envelope effects of Model 1 (rotor
+H-force, inflow change and thrust loss with speed) matter here.
+
+The position-error block holds only the altitude error (north and east zero).
+Task block of the observation (7): commanded air velocity in the world's
+horizontal plane V_cmd (cos psi_cmd, sin psi_cmd) (2) [m/s], air-velocity error
+(v - v_wind) - V_cmd (cos, sin, 0) in the world frame (3) [m/s], and the heading
+error as (sin, cos)(psi - psi_cmd) (2).
+Reward: the common terms (position = altitude error; velocity weight 0), plus
+``airspeed`` 0.5 * |air-velocity error| and ``heading`` 0.5 * (1 - cos heading error).
+Success: air-velocity error below 1 m/s, altitude error below 0.5 m and heading
+error below 10 deg.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from multirotor_gym.envs.base import MultirotorEnv
+from multirotor_gym.envs.core import Task
+from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.physics.state import euler_to_quat
+from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
+
+ALTITUDE = 10.0
+_TRIM_TABLES: dict[str, tuple[np.ndarray, ...]] = {}
+
+
+def trim_table(spec, model):
+    """Trims at 0, 1, ..., 18 m/s (cached per vehicle and model): airspeeds,
+    (roll, pitch), body velocities and rotor speeds."""
+    key = json.dumps([spec.to_dict(), model], sort_keys=True)
+    if key not in _TRIM_TABLES:
+        speeds = np.arange(0.0, MAX_TRIM_AIRSPEED + 0.5, 1.0)
+        results = [trim(spec, v, model=model) for v in speeds]
+        _TRIM_TABLES[key] = (
+            speeds,
+            np.array([[r.roll, r.pitch] for r in results]),
+            np.array([r.body_velocity for r in results]),
+            np.array([r.rotor_speed for r in results]),
+        )
+    return _TRIM_TABLES[key]
+
+
+class ForwardFlightTask(Task):
+    name = "ForwardFlight"
+    default_episode_seconds = 20.0
+    extra_obs_dim = 7
+    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}
+
+    def __init__(self, sim, min_airspeed: float = 0.0, max_airspeed: float = MAX_TRIM_AIRSPEED,
+                 command_period: float = 5.0, **options):
+        super().__init__(sim, **options)
+        if not (0.0 <= min_airspeed <= max_airspeed <= MAX_TRIM_AIRSPEED):
+            raise ValueError(
+                f"need 0 <= min_airspeed <= max_airspeed <= {MAX_TRIM_AIRSPEED} m/s, got {min_airspeed}, {max_airspeed}"
+            )
+        if not (isinstance(command_period, (int, float)) and command_period > 0):
+            raise ValueError(f"command_period must be > 0 s, got {command_period!r}")
+        self.min_airspeed, self.max_airspeed = float(min_airspeed), float(max_airspeed)
+        self.command_period = float(command_period)
+        B = sim.num_envs
+        self.airspeed_cmd = np.zeros(B)
+        self.next_command = np.zeros(B)
+        self.table = trim_table(sim.spec, sim.model)
+
+    def extra_obs_bounds(self):
+        hi = np.array([20.0, 20.0, 40.0, 40.0, 40.0, 1.0, 1.0])
+        return -hi, hi
+
+    def _command(self, index, rng):
+        k = len(index)
+        self.airspeed_cmd[index] = rng.uniform(self.min_airspeed, self.max_airspeed, (k,))
+        self.yaw_ref[index] = rng.uniform(-np.pi, np.pi, (k,))
+        self.next_command[index] = self.sim.time[index] + self.command_period
+        psi = self.yaw_ref[index]
+        self.velocity_ref[index] = self.airspeed_cmd[index, None] * np.stack([np.cos(psi), np.sin(psi), 0 * psi], 1)
+
+    def sample_episode(self, index, rng):
+        k = len(index)
+        self.sim.time[index] = 0.0
+        self._command(index, rng)
+        speeds, attitude, v_body, rotor = self.table
+        V = self.airspeed_cmd[index]
+        interp = lambda table: np.stack([np.interp(V, speeds, col) for col in table.T], axis=1)
+        roll_pitch = interp(attitude)
+        state = np.zeros((k, self.sim.state.shape[1]))
+        state[:, 2] = -ALTITUDE
+        state[:, 3:6] = interp(v_body)
+        state[:, 6:10] = euler_to_quat(roll_pitch[:, 0], roll_pitch[:, 1], self.yaw_ref[index])
+        state[:, 13:] = interp(rotor)
+        self.target[index] = [0.0, 0.0, -ALTITUDE]
+        return state
+
+    def advance(self):
+        due = np.flatnonzero(self.sim.time >= self.next_command - 1e-9)
+        if due.size:
+            self._command(due, self.sim.random.view(due))
+
+    def position_error(self):
+        err = np.zeros((self.sim.num_envs, 3))
+        err[:, 2] = -ALTITUDE - self.sim.position[:, 2]
+        return err
+
+    def reference(self):
+        ref = super().reference()
+        ref["position"] = np.where(np.arange(3) == 2, -ALTITUDE, np.nan) * np.ones((self.sim.num_envs, 1))
+        return ref
+
+    def _air_error(self):
+        return self.sim.velocity_world - self.sim.wind_world - self.velocity_ref
+
+    def _heading_error(self):
+        r = self.sim.rotation
+        psi = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+        return psi - self.yaw_ref
+
+    def extra_obs(self):
+        d = self._heading_error()
+        return np.concatenate([self.velocity_ref[:, :2], self._air_error(), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
+
+    def reward_terms(self):
+        return {"airspeed": np.linalg.norm(self._air_error(), axis=1), "heading": 1.0 - np.cos(self._heading_error())}
+
+    def success(self, error, rate):
+        return ((np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5)
+                & (np.cos(self._heading_error()) > np.cos(np.deg2rad(10.0))))
+
+
+class ForwardFlightEnv(MultirotorEnv):
+    __doc__ = __doc__
+    task_class = ForwardFlightTask
+
+
+class ForwardFlightVectorEnv(MultirotorVectorEnv):
+    __doc__ = __doc__
+    task_class = ForwardFlightTask

@@ -1,0 +1,63 @@
+"""Hover-v0: reach and hold a target position from a random nearby start.
+
+Episode start: the target sits at 10 m altitude; the vehicle starts within
+``start_radius`` (2 m) of it with tilt up to ``tilt_max_deg`` (45 deg) about a
+random horizontal axis, random heading, body rates up to ``rate_max`` (1 rad/s)
+per axis, velocity up to ``speed_max`` (1 m/s) per axis and rotor speeds within
++-20 % of hover. Episode: 10 s at 100 Hz (1000 steps).
+
+Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
+``reward_weights=``): 2 (alive) - 2 tanh(|e| / 2) + exp(-|e| / 0.1 m) -
+0.1 min(|v|, 10) - 0.2 (1 - cos tilt) - 0.05 min(|omega|, 10) -
+0.1 mean(delta action^2) - 0.02 min(P / P_hover, 5), with e the position
+error, P the electrical power from the motor model; -10 once on a crash.
+Task block of the observation: empty.
+Success (evaluation): within 0.1 m of the target with body rates below
+0.1 rad/s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from multirotor_gym.envs.base import MultirotorEnv
+from multirotor_gym.envs.core import Task, initial_state_near_hover
+from multirotor_gym.envs.vector import MultirotorVectorEnv
+
+HOVER_ALTITUDE = 10.0
+
+
+class HoverTask(Task):
+    name = "Hover"
+    default_episode_seconds = 10.0
+
+    def __init__(self, sim, start_radius: float = 2.0, tilt_max_deg: float = 45.0, rate_max: float = 1.0,
+                 speed_max: float = 1.0, **options) -> None:
+        super().__init__(sim, **options)
+        for key, value, hi in (("start_radius", start_radius, 10.0), ("tilt_max_deg", tilt_max_deg, 90.0),
+                               ("rate_max", rate_max, 10.0), ("speed_max", speed_max, 10.0)):
+            if not (isinstance(value, (int, float)) and 0.0 <= value <= hi):
+                raise ValueError(f"{key} must be in [0, {hi}], got {value!r}")
+        self.start_radius = float(start_radius)
+        self.tilt_max = np.deg2rad(tilt_max_deg)
+        self.rate_max = float(rate_max)
+        self.speed_max = float(speed_max)
+
+    def sample_episode(self, index, rng):
+        self.target[index] = [0.0, 0.0, -HOVER_ALTITUDE]
+        self.yaw_ref[index] = 0.0
+        return initial_state_near_hover(self.sim, rng, self.target[index], self.start_radius, self.tilt_max,
+                                        self.rate_max, self.speed_max, 0.2)
+
+    def success(self, error, rate):
+        return (error < 0.1) & (rate < 0.1)
+
+
+class HoverEnv(MultirotorEnv):
+    __doc__ = __doc__
+    task_class = HoverTask
+
+
+class HoverVectorEnv(MultirotorVectorEnv):
+    __doc__ = __doc__
+    task_class = HoverTask

@@ -1,0 +1,92 @@
+"""Domain randomization of a vehicle's physical parameters, per episode and env.
+
+Each factor is drawn uniformly in [1 - f, 1 + f] for the stated fraction f and
+applied to the packed parameter row (`multirotor_gym.physics.params`), so the
+simulator needs no second code path. nu0 is recomputed from the randomized mass
+(Eq. 9) and the inverse inertia from the randomized inertia.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from multirotor_gym.physics import params as P
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Fractions (each in [0, 0.5)) by which parameters vary between episodes.
+
+    mass: total mass; inertia: each principal moment (independently);
+    coefficients: every rotor coefficient (one common factor per coefficient,
+    shared by all rotors of the vehicle); motor: k_v = k_t, R_m and J_z
+    (independently); battery: the maximum voltage (state of charge).
+    """
+
+    mass: float = 0.0
+    inertia: float = 0.0
+    coefficients: float = 0.0
+    motor: float = 0.0
+    battery: float = 0.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 0.5):
+                raise ValueError(f"randomize.{f.name} must be a fraction in [0, 0.5), got {value!r}")
+
+    @property
+    def active(self) -> bool:
+        return any(getattr(self, f.name) > 0 for f in fields(self))
+
+    @classmethod
+    def from_arg(cls, arg) -> "Randomization":
+        """None/False -> none; True -> `DEFAULT_RANDOMIZATION`; a float -> that fraction on
+        every group; a dict -> per-group fractions; a Randomization -> itself."""
+        if arg is None or arg is False:
+            return cls()
+        if arg is True:
+            return DEFAULT_RANDOMIZATION
+        if isinstance(arg, Randomization):
+            return arg
+        if isinstance(arg, (int, float)) and not isinstance(arg, bool):
+            return cls(**{f.name: float(arg) for f in fields(cls)})
+        if isinstance(arg, dict):
+            unknown = sorted(set(arg) - {f.name for f in fields(cls)})
+            if unknown:
+                raise ValueError(f"unknown randomize key(s) {unknown}; valid: {[f.name for f in fields(cls)]}")
+            return cls(**arg)
+        raise TypeError(f"randomize must be None, a bool, a float, a dict or a Randomization, got {arg!r}")
+
+    def apply(self, row: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """A randomized copy of parameter row ``row``."""
+        out = row.copy()
+        if not self.active:
+            return out
+
+        def factor(frac: float, size: int | None = None):
+            return rng.uniform(1.0 - frac, 1.0 + frac, size)
+
+        out[P.MASS] *= factor(self.mass)
+        inertia = out[P.INERTIA : P.INERTIA + 9].reshape(3, 3)
+        scale = np.sqrt(factor(self.inertia, 3))
+        inertia = inertia * np.outer(scale, scale)  # stays symmetric positive definite
+        out[P.INERTIA : P.INERTIA + 9] = inertia.ravel()
+        out[P.INV_INERTIA : P.INV_INERTIA + 9] = np.linalg.inv(inertia).ravel()
+        out[P.COEF : P.ROTORS] *= factor(self.coefficients, P.ROTORS - P.COEF)
+        kv = factor(self.motor)
+        out[P.KV] *= kv
+        out[P.KT] *= kv  # k_t = k_v in SI
+        out[P.RM] *= factor(self.motor)
+        out[P.JZ] *= factor(self.motor)
+        out[P.VMAX] = max(out[P.VMAX] * factor(self.battery), out[P.VMIN] + 1e-3)
+        n = (len(out) - P.ROTORS) // 4
+        disk_area = n * math.pi * out[P.RADIUS] ** 2
+        out[P.NU0] = math.sqrt(out[P.MASS] * out[P.GRAVITY] / (2 * out[P.RHO] * disk_area))  # Eq. 9
+        return out
+
+
+DEFAULT_RANDOMIZATION = Randomization(mass=0.1, inertia=0.15, coefficients=0.1, motor=0.1, battery=0.1)

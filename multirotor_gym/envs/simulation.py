@@ -1,0 +1,159 @@
+"""`BatchedSimulation`: B vehicles, their wind and per-env parameters, stepped
+at the control rate through the compiled physics.
+
+It is the shared engine of the single environment (B = 1) and the native vector
+environment (B = num_envs), so both produce the same trajectories.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from multirotor_gym.envs.randomization import Randomization
+from multirotor_gym.envs.rng import BatchRandom
+from multirotor_gym.physics import params as P
+from multirotor_gym.physics.dynamics import step_inplace
+from multirotor_gym.physics.models import check_model
+from multirotor_gym.physics.params import params_of
+from multirotor_gym.physics.state import N_BODY
+from multirotor_gym.physics.trim import hover_speed_estimate
+from multirotor_gym.vehicles import get_vehicle
+from multirotor_gym.vehicles.spec import VehicleSpec
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _derived(x, volt, wind, prm, rot, v_world, v_air, current, power):
+    """Per env: rotation matrix (body->world, row-major), world velocity, body-axis
+    airspeed vector, motor currents (Eq. 16a at steady state) and electrical power."""
+    n = volt.shape[1]
+    for b in range(x.shape[0]):
+        qw, qx, qy, qz = x[b, 6], x[b, 7], x[b, 8], x[b, 9]
+        r = rot[b]
+        r[0] = 1.0 - 2.0 * (qy * qy + qz * qz)
+        r[1] = 2.0 * (qx * qy - qw * qz)
+        r[2] = 2.0 * (qx * qz + qw * qy)
+        r[3] = 2.0 * (qx * qy + qw * qz)
+        r[4] = 1.0 - 2.0 * (qx * qx + qz * qz)
+        r[5] = 2.0 * (qy * qz - qw * qx)
+        r[6] = 2.0 * (qx * qz - qw * qy)
+        r[7] = 2.0 * (qy * qz + qw * qx)
+        r[8] = 1.0 - 2.0 * (qx * qx + qy * qy)
+        u, v, w = x[b, 3], x[b, 4], x[b, 5]
+        for i in range(3):
+            v_world[b, i] = r[3 * i] * u + r[3 * i + 1] * v + r[3 * i + 2] * w
+            v_air[b, i] = x[b, 3 + i] - (r[i] * wind[b, 0] + r[3 + i] * wind[b, 1] + r[6 + i] * wind[b, 2])
+        total = 0.0
+        for i in range(n):
+            vm = min(max(volt[b, i], prm[b, P.VMIN]), prm[b, P.VMAX])
+            cur = (vm - prm[b, P.KV] * x[b, N_BODY + i]) / prm[b, P.RM]
+            current[b, i] = cur
+            total += vm * cur
+        power[b] = total
+
+
+class BatchedSimulation:
+    """B vehicles of one spec stepped together at the control rate.
+
+    Args:
+        vehicle: preset name, `VehicleSpec` or TOML path.
+        num_envs: batch size B.
+        model: "model1" | "model2" | "model3".
+        control_hz: rate of `step` calls [Hz]; physics_hz: RK4 rate [Hz]
+            (must be an integer multiple of control_hz).
+        wind: a `multirotor_gym.wind` model or None.
+        randomize: see `Randomization.from_arg`.
+    """
+
+    def __init__(self, vehicle="quad_x", num_envs: int = 1, model: str = "model1", control_hz: float = 100.0,
+                 physics_hz: float = 500.0, wind=None, randomize=None) -> None:
+        self.spec: VehicleSpec = get_vehicle(vehicle)
+        self.model = check_model(model)
+        for name, value in (("control_hz", control_hz), ("physics_hz", physics_hz)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        ratio = physics_hz / control_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"physics_hz ({physics_hz}) must be an integer multiple (>= 1) of control_hz ({control_hz})"
+            )
+        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.control_dt = 1.0 / control_hz
+        self.substeps = int(round(ratio))
+        self.physics_dt = self.control_dt / self.substeps
+        self.randomization = Randomization.from_arg(randomize)
+        self.wind = wind
+        self.random = BatchRandom(self.num_envs)
+        if wind is not None:
+            # Per-env streams: each env's turbulence depends only on its own seed.
+            wind.reset(self.num_envs, self.random)
+
+        n, B = self.spec.num_rotors, self.num_envs
+        self.num_rotors = n
+        self.base_params = params_of(self.spec, model)
+        self.params = np.ascontiguousarray(np.tile(self.base_params, (B, 1)))
+        self.state = np.zeros((B, N_BODY + n))
+        self.state[:, 6] = 1.0
+        self.voltage = np.zeros((B, n))
+        self.wind_world = np.zeros((B, 3))
+        self.time = np.zeros(B)
+        self._work = np.empty((B, 5, N_BODY + n))
+        self.rotation = np.zeros((B, 3, 3))
+        self.velocity_world = np.zeros((B, 3))
+        self.air_velocity = np.zeros((B, 3))
+        self.current = np.zeros((B, n))
+        self.power = np.zeros(B)
+        #: Rotor speed scale of the normalised observation: hover estimate (constant per spec).
+        self.hover_speed = hover_speed_estimate(self.spec)
+        self.hover_power = None
+
+    # -- episode control -------------------------------------------------------
+    def reset_envs(self, index: np.ndarray, states: np.ndarray) -> None:
+        """Start envs ``index`` from ``states`` (len(index), 13+N): fresh parameters
+        (randomized from each env's stream) and wind, time zero."""
+        index = np.asarray(index, dtype=np.int64)
+        for i in index:
+            self.params[i] = self.randomization.apply(self.base_params, self.random.generators[i])
+        self.state[index] = states
+        self.time[index] = 0.0
+        if self.wind is not None:
+            self.wind.reset_envs(index, self.random.view(index))
+        # The wind of the coming control period is drawn at the start of `step`.
+        self.wind_world[index] = 0.0
+        self.voltage[index] = 0.0
+        self.update_derived()
+
+    def step(self, voltage: np.ndarray) -> None:
+        """Hold ``voltage`` (B, N) [V] for one control period."""
+        np.copyto(self.voltage, voltage)
+        if self.wind is not None:
+            self.wind_world[:] = self.wind.step(self.control_dt, self.state[:, 0:3], self.velocity_world)
+        step_inplace(self.state, self.voltage, self.wind_world, self.params, self.physics_dt, self.substeps,
+                     self._work)
+        self.time += self.control_dt
+        self.update_derived()
+
+    def update_derived(self) -> None:
+        _derived(self.state, self.voltage, self.wind_world, self.params, self.rotation.reshape(-1, 9),
+                 self.velocity_world, self.air_velocity, self.current, self.power)
+
+    # -- views -------------------------------------------------------------
+    @property
+    def position(self) -> np.ndarray:
+        return self.state[:, 0:3]
+
+    @property
+    def rates(self) -> np.ndarray:
+        return self.state[:, 10:13]
+
+    @property
+    def rotor_speed(self) -> np.ndarray:
+        return self.state[:, N_BODY:]
+
+    def voltage_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-env (V_min, V_max), shape (B,) each (battery randomization moves V_max)."""
+        return self.params[:, P.VMIN], self.params[:, P.VMAX]

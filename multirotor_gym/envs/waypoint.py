@@ -1,0 +1,98 @@
+"""Waypoint-v0: fly through a sequence of random waypoints.
+
+Episode start: as Hover (within 1 m of the first point of the course, tilt up to
+20 deg); ``num_waypoints`` (4) waypoints follow, each 3 to 5 m from the one
+before at 5 to 15 m altitude. The current waypoint counts as reached within
+``reach_radius`` (0.3 m); the target then moves to the next one (the last one
+is held). Episode: 20 s.
+
+Task block of the observation (3 * ``lookahead``, default 6): the ``lookahead``
+waypoints after the current one, relative to the vehicle, world NED [m] (the
+last waypoint repeats at the end of the course). The current one is the
+position-error block.
+Reward: the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the current
+waypoint, plus ``waypoint`` (+10) each time one is reached.
+Success: every waypoint reached and within 0.3 m of the last.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from multirotor_gym.envs.base import MultirotorEnv
+from multirotor_gym.envs.core import Task, initial_state_near_hover
+from multirotor_gym.envs.vector import MultirotorVectorEnv
+
+
+class WaypointTask(Task):
+    name = "Waypoint"
+    default_episode_seconds = 20.0
+    reward_weights = {"waypoint": -10.0}  # negative weight on a count: a bonus
+
+    def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
+        super().__init__(sim, **options)
+        if not (isinstance(num_waypoints, int) and 1 <= num_waypoints <= 50):
+            raise ValueError(f"num_waypoints must be an integer in [1, 50], got {num_waypoints!r}")
+        if not (isinstance(lookahead, int) and 0 <= lookahead <= 10):
+            raise ValueError(f"lookahead must be an integer in [0, 10], got {lookahead!r}")
+        if not (isinstance(reach_radius, (int, float)) and 0.05 <= reach_radius <= 5.0):
+            raise ValueError(f"reach_radius must be in [0.05, 5] m, got {reach_radius!r}")
+        self.num_waypoints = num_waypoints
+        self.lookahead = lookahead
+        self.reach_radius = float(reach_radius)
+        self.extra_obs_dim = 3 * lookahead
+        B = sim.num_envs
+        self.waypoints = np.zeros((B, num_waypoints, 3))
+        self.current = np.zeros(B, dtype=np.int64)
+        self._reached = np.zeros(B)
+
+    def extra_obs_bounds(self):
+        return np.full(self.extra_obs_dim, -2 * self.bound), np.full(self.extra_obs_dim, 2 * self.bound)
+
+    def sample_episode(self, index, rng):
+        k, K = len(index), self.num_waypoints
+        start = np.tile([0.0, 0.0, -10.0], (k, 1))
+        points = np.empty((k, K, 3))
+        prev = start
+        for j in range(K):
+            direction = rng.standard_normal((k, 3))
+            direction[:, 2] *= 0.4  # mostly horizontal legs
+            direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+            nxt = prev + direction * rng.uniform(3.0, 5.0, (k, 1))
+            nxt[:, 2] = np.clip(nxt[:, 2], -15.0, -5.0)
+            points[:, j] = nxt
+            prev = nxt
+        self.waypoints[index] = points
+        self.current[index] = 0
+        self.target[index] = points[:, 0]
+        self.yaw_ref[index] = 0.0
+        return initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
+
+    def advance(self):
+        reached = np.linalg.norm(self.position_error(), axis=1) < self.reach_radius
+        moving = reached & (self.current < self.num_waypoints)
+        self._reached = moving.astype(float)
+        self.current[moving] += 1
+        rows = np.arange(self.sim.num_envs)
+        self.target[:] = self.waypoints[rows, np.minimum(self.current, self.num_waypoints - 1)]
+
+    def extra_obs(self):
+        rows = np.arange(self.sim.num_envs)[:, None]
+        ahead = np.minimum(self.current[:, None] + 1 + np.arange(self.lookahead), self.num_waypoints - 1)
+        return (self.waypoints[rows, ahead] - self.sim.position[:, None, :]).reshape(self.sim.num_envs, -1)
+
+    def reward_terms(self):
+        return {"waypoint": self._reached}
+
+    def success(self, error, rate):
+        return (self.current >= self.num_waypoints) & (error < self.reach_radius)
+
+
+class WaypointEnv(MultirotorEnv):
+    __doc__ = __doc__
+    task_class = WaypointTask
+
+
+class WaypointVectorEnv(MultirotorVectorEnv):
+    __doc__ = __doc__
+    task_class = WaypointTask

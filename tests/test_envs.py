@@ -1,0 +1,210 @@
+"""Gymnasium environments: API checkers, seeding, single/vector agreement, bad input."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import multirotor_gym
+from multirotor_gym.envs import ENV_IDS
+
+IDS = list(ENV_IDS)
+VEHICLES = ["quad_x", "quad_plus", "hex"]
+
+
+def make(env_id, **kwargs):
+    return gym.make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_gymnasium_and_sb3_checkers(env_id, vehicle):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any checker warning fails the test
+        env = make(env_id, vehicle=vehicle)
+        check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+        # The passive checker (in gym.make's wrappers) on reset and a few steps.
+        env.reset(seed=1)
+        for _ in range(5):
+            env.step(env.action_space.sample())
+        env.close()
+
+
+def test_ids_registered_on_import_and_by_module_path():
+    for env_id in IDS:
+        assert env_id in gym.registry
+    env = gym.make("multirotor_gym:multirotor_gym/Hover-v0")
+    assert env.unwrapped.vehicle.name == "quad_x"
+
+
+def test_user_vehicle_spec_and_toml(tmp_path):
+    spec = multirotor_gym.get_vehicle("quad_x").replace(mass=2.5, name="mine")
+    path = spec.to_toml(tmp_path / "mine.toml")
+    for vehicle in (spec, str(path)):
+        env = gym.make("multirotor_gym/Hover-v0", vehicle=vehicle)
+        obs, _ = env.reset(seed=0)
+        assert env.unwrapped.vehicle.mass == 2.5
+        assert obs.shape == env.observation_space.shape
+
+
+def rollout(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        obs, r, term, trunc, _ = env.step(a)
+        out.append(obs)
+        if term or trunc:
+            break
+    return np.array(out)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_same_seed_same_trajectory_different_seed_differs(env_id):
+    env = make(env_id, randomize=True, obs_noise=0.01)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-0.2, 0.2, (60, env.action_space.shape[0])).astype(np.float32)
+    a = rollout(env, 3, actions)
+    b = rollout(env, 3, actions)
+    c = rollout(env, 4, actions)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_single_and_vector_envs_agree(env_id):
+    n = 3
+    kwargs = dict(randomize=True, obs_noise=0.01, episode_seconds=0.5)
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    vobs, _ = venv.reset(seed=10)
+    sobs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
+    np.testing.assert_array_equal(vobs, np.array(sobs))
+    rng = np.random.default_rng(1)
+    for _ in range(80):  # crosses the 50-step episode end: autoreset must agree too
+        actions = rng.uniform(-0.3, 0.3, (n, venv.single_action_space.shape[0])).astype(np.float32)
+        vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
+        for i, e in enumerate(singles):
+            obs, rew, term, trunc, info = e.step(actions[i])
+            assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
+            if term or trunc:
+                np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
+                obs, _ = e.reset()
+            np.testing.assert_array_equal(vobs[i], obs)
+
+
+def test_vector_env_spaces_and_same_step_autoreset():
+    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                        episode_seconds=0.05)
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (4, venv.single_observation_space.shape[0]) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs)
+    for k in range(5):
+        obs, rew, term, trunc, info = venv.step(np.zeros((4, 4), dtype=np.float32))
+    assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
+    assert venv.observation_space.contains(obs)
+
+
+BAD_ACTIONS = [
+    (np.zeros(3, dtype=np.float32), "action must have shape \\(4,\\)"),
+    (np.zeros((1, 4), dtype=np.float32), "action must have shape \\(4,\\)"),
+    (np.array([0.0, np.nan, 0.0, 0.0], dtype=np.float32), "NaN or inf"),
+    (np.array([0.0, np.inf, 0.0, 0.0]), "NaN or inf"),
+    (np.array(["a", "b", "c", "d"]), "real numeric array"),
+    (np.array([0, 1, 0, 1], dtype=bool), "real numeric array"),
+]
+
+
+@pytest.mark.parametrize("action, message", BAD_ACTIONS)
+def test_bad_actions_raise_and_leave_state_untouched(action, message):
+    env = make("multirotor_gym/Hover-v0").unwrapped
+    env.reset(seed=0)
+    before = env.state
+    time_before = env.batch.sim.time.copy()
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+    np.testing.assert_array_equal(env.state, before)
+    np.testing.assert_array_equal(env.batch.sim.time, time_before)
+    env.step(np.zeros(4, dtype=np.float32))  # still usable
+
+
+def test_out_of_range_actions_are_clipped():
+    env = make("multirotor_gym/Hover-v0").unwrapped
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.full(4, 5.0))
+    np.testing.assert_allclose(info["voltage"], env.vehicle.voltage_max)
+
+
+BAD_KWARGS = [
+    (dict(vehicle="octo"), ValueError, "unknown vehicle 'octo'"),
+    (dict(model="model4"), ValueError, "unknown model 'model4'"),
+    (dict(control_hz=-1), ValueError, "control_hz must be a positive number"),
+    (dict(control_hz=100, physics_hz=250), ValueError, "integer multiple"),
+    (dict(episode_seconds=0), ValueError, "episode_seconds must be a positive number"),
+    (dict(randomize={"mass": 0.7}), ValueError, "randomize.mass must be a fraction"),
+    (dict(randomize={"colour": 0.1}), ValueError, "unknown randomize key"),
+    (dict(obs_noise=-0.1), ValueError, "obs_noise must be a number >= 0"),
+    (dict(reward_weights={"speed": 1.0}), ValueError, "unknown reward weight 'speed'"),
+    (dict(render_mode="window"), ValueError, "render_mode must be one of"),
+    (dict(tilt_max_deg=120), ValueError, "tilt_max_deg must be in"),
+    (dict(flavour=1), TypeError, "unknown option"),
+]
+
+
+@pytest.mark.parametrize("kwargs, error, message", BAD_KWARGS)
+def test_bad_parameters_raise_clear_errors(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        make("multirotor_gym/Hover-v0", **kwargs)
+
+
+def test_step_before_reset_raises():
+    env = make("multirotor_gym/Hover-v0").unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(4, dtype=np.float32))
+
+
+def test_divergence_ends_episode_with_reason_and_finite_obs():
+    env = make("multirotor_gym/Hover-v0").unwrapped
+    env.reset(seed=0)
+    env.batch.sim.state[0, 10:13] = 1e200  # force a blow-up inside the next step
+    obs, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+    assert terminated and info["termination"] == "diverged"
+    assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+    assert np.isfinite(reward)
+
+
+def test_ground_contact_terminates():
+    env = make("multirotor_gym/Hover-v0").unwrapped
+    env.reset(seed=0)
+    for _ in range(1000):  # motors off: it falls 10 m
+        obs, reward, terminated, truncated, info = env.step(np.full(4, -1.0, dtype=np.float32))
+        if terminated:
+            break
+    assert terminated and info["termination"] == "ground_contact"
+    assert info["reward_crash"] < 0
+
+
+def test_info_contents():
+    env = make("multirotor_gym/ForwardFlight-v0")
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+    for key in ("position_error", "airspeed", "voltage", "current", "power", "termination", "vortex_ring_risk",
+                "rotor_stopped", "reward_position", "reward_energy", "reward_airspeed", "success"):
+        assert key in info, key
+    assert info["voltage"].shape == (4,)
+    np.testing.assert_allclose(info["power"], (info["voltage"] * info["current"]).sum())
+
+
+def test_rgb_array_render_headless():
+    env = make("multirotor_gym/Trajectory-v0", render_mode="rgb_array", render_size=200)
+    env.reset(seed=0)
+    env.step(np.zeros(4, dtype=np.float32))
+    frame = env.render()
+    assert frame.shape == (200, 200, 3) and frame.dtype == np.uint8
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10
