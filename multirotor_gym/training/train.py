@@ -1,0 +1,116 @@
+"""Train an SB3 agent on a multirotor_gym task with the native vector env.
+
+Writes into the output folder: ``config.toml`` (the exact configuration),
+``model.zip`` (final), ``best/best_model.zip`` (best periodic evaluation),
+``vecnormalize.pkl`` (observation/reward statistics, when normalising),
+``checkpoints/``, ``tb/`` (TensorBoard) and ``evaluations.npz``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from multirotor_gym.training.config import TrainConfig, algorithm_class
+
+
+def make_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None):
+    """SB3 VecEnv (monitored) for ``config``'s task, seeded env by env from ``seed``."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from multirotor_gym.sb3 import SB3VecEnv
+
+    return VecMonitor(SB3VecEnv(config.env_id, num_envs=n_envs or config.n_envs, seed=seed, **config.env_kwargs))
+
+
+def _policy_kwargs(hp: dict) -> dict:
+    """TOML cannot hold classes: map an ``activation_fn`` name to torch's module."""
+    kwargs = dict(hp.get("policy_kwargs", {}))
+    if isinstance(kwargs.get("activation_fn"), str):
+        import torch.nn as nn
+
+        name = kwargs["activation_fn"]
+        if not hasattr(nn, name):
+            raise ValueError(f"policy_kwargs.activation_fn {name!r} is not a torch.nn module")
+        kwargs["activation_fn"] = getattr(nn, name)
+    return kwargs
+
+
+def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> Path:
+    """Run ``config``; returns the output folder."""
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    # On a 2-core machine the simulator and torch compete for cores; one torch
+    # thread leaves the other core to the env and is faster for small networks.
+    torch.set_num_threads(1)
+    out = Path(config.output)
+    out.mkdir(parents=True, exist_ok=True)
+    config.save(out / "config.toml")
+    hp = config.hyperparams
+    normalize = bool(hp.get("normalize", True))
+
+    env = make_vec_env(config, config.seed)
+    eval_env = make_vec_env(config, config.seed + 10_000, n_envs=min(16, int(hp.get("eval_episodes", 16))))
+    if normalize:
+        gamma = float(hp.get("gamma", 0.99))
+        env = VecNormalize(env, gamma=gamma)
+        eval_env = VecNormalize(eval_env, gamma=gamma, training=False, norm_reward=False)
+
+    cls = algorithm_class(config.algo)
+    kwargs = config.algorithm_kwargs()
+    kwargs["policy_kwargs"] = _policy_kwargs(hp)
+    policy = kwargs.pop("policy", hp.get("policy", "MlpPolicy"))
+    model = cls(policy, env, seed=config.seed, tensorboard_log=str(out / "tb"), verbose=verbose, **kwargs)
+
+    n = config.n_envs
+    eval_freq = max(1, int(hp.get("eval_freq", 200_000)) // n)
+    checkpoint_freq = max(1, int(hp.get("checkpoint_freq", 1_000_000)) // n)
+    callbacks = CallbackList([
+        EvalCallback(eval_env, n_eval_episodes=int(hp.get("eval_episodes", 16)), eval_freq=eval_freq,
+                     best_model_save_path=str(out / "best"), log_path=str(out), deterministic=True, verbose=verbose),
+        CheckpointCallback(save_freq=checkpoint_freq, save_path=str(out / "checkpoints"),
+                           save_vecnormalize=normalize, verbose=verbose),
+    ])
+    start = time.perf_counter()
+    model.learn(total_timesteps=config.total_timesteps, callback=callbacks, progress_bar=progress_bar)
+    wall = time.perf_counter() - start
+    model.save(out / "model.zip")
+    if normalize:
+        env.save(str(out / "vecnormalize.pkl"))
+        # The best model was picked with the statistics of its time; they keep
+        # changing, so store the final ones next to it as well.
+        env.save(str(out / "best" / "vecnormalize.pkl"))
+    (out / "train_time.txt").write_text(f"{wall:.1f} s for {config.total_timesteps} steps\n")
+    env.close()
+    eval_env.close()
+    return out
+
+
+def load_policy(run: str | Path, which: str = "best"):
+    """(model, obs_normalizer) of a saved run; ``which`` is "best" or "final"."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    run = Path(run)
+    config = TrainConfig.load(run / "config.toml")
+    cls = algorithm_class(config.algo)
+    path = run / "best" / "best_model.zip" if which == "best" else run / "model.zip"
+    if not path.is_file():
+        path = run / "model.zip"
+    model = cls.load(path, device="cpu")
+    stats = path.parent / "vecnormalize.pkl" if which == "best" else run / "vecnormalize.pkl"
+    if not stats.is_file():
+        stats = run / "vecnormalize.pkl"
+    normalizer = None
+    if stats.is_file():
+        normalizer = VecNormalize.load(str(stats), make_vec_env(config, 0, n_envs=1))
+        normalizer.training = False
+        normalizer.norm_reward = False
+
+    def normalize_obs(obs: np.ndarray) -> np.ndarray:
+        return normalizer.normalize_obs(obs) if normalizer is not None else obs
+
+    return model, normalize_obs, config

@@ -1,0 +1,143 @@
+"""Training and evaluation: short runs of each algorithm on each id save, reload
+and evaluate; metrics on hand-made episodes; configuration files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from multirotor_gym.envs import ENV_IDS
+from multirotor_gym.training.config import TrainConfig, parse_override
+from multirotor_gym.training.evaluate import EpisodeRecord, episode_metrics, evaluate_policy_fn, summarise
+from multirotor_gym.training.train import load_policy, train
+
+SHORT = {
+    "PPO": ["n_envs=4", "total_timesteps=2048", "n_steps=256", "batch_size=256", "n_epochs=1"],
+    "SAC": ["n_envs=4", "total_timesteps=2000", "learning_starts=500", "batch_size=64", "buffer_size=5000",
+            "gradient_steps=1"],
+    "TD3": ["n_envs=4", "total_timesteps=2000", "learning_starts=500", "batch_size=64", "buffer_size=5000",
+            "gradient_steps=1"],
+}
+COMMON = ["eval_freq=400", "eval_episodes=2", "checkpoint_freq=100000", "env_kwargs.episode_seconds=0.5",
+          "policy_kwargs={net_arch=[16, 16]}"]
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS))
+@pytest.mark.parametrize("algo", list(SHORT))
+def test_short_training_saves_reloads_and_evaluates(algo, env_id, tmp_path):
+    config = TrainConfig.build(algo, env_id, SHORT[algo] + COMMON, seed=1, output=str(tmp_path / "run"))
+    out = train(config, progress_bar=False)
+    for name in ("config.toml", "model.zip", "vecnormalize.pkl", "best/best_model.zip"):
+        assert (out / name).is_file(), name
+    assert TrainConfig.load(out / "config.toml") == config
+
+    from multirotor_gym.training.config import algorithm_class
+
+    original = algorithm_class(algo).load(out / "model.zip", device="cpu")
+    model, normalize_obs, loaded_config = load_policy(out, which="final")
+    obs = np.random.default_rng(0).normal(size=(8,) + model.observation_space.shape).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
+                                  original.predict(obs, deterministic=True)[0])
+
+    def act(o, venv):
+        return model.predict(normalize_obs(o), deterministic=True)[0]
+
+    summary = evaluate_policy_fn(env_id, act, episodes=3, seed=5, **loaded_config.env_kwargs)
+    assert summary["episodes"] == 3
+    assert 0.0 <= summary["success_rate"] <= 1.0 and 0.0 <= summary["crash_rate"] <= 1.0
+    assert summary["energy"] > 0
+
+
+def record(success, error, terminated=False, dt=0.01, power=100.0):
+    success = np.asarray(success, dtype=bool)
+    return EpisodeRecord(success, np.asarray(error, dtype=float), np.full(len(success), power), terminated, dt)
+
+
+def test_episode_metrics_on_hand_made_episodes():
+    # 3 s at 100 Hz, successful only in the last 2 s: success with a 2 s window.
+    flags = [False] * 100 + [True] * 200
+    m = episode_metrics(record(flags, np.linspace(1.0, 0.0, 300)), window_seconds=2.0)
+    assert m["success"] == 1.0 and m["crash"] == 0.0
+    assert m["mean_error"] == pytest.approx(0.5)
+    assert m["worst_error"] == pytest.approx(1.0)
+    assert m["energy"] == pytest.approx(100.0 * 3.0)
+    # One failing step inside the window spoils it.
+    flags[250] = False
+    assert episode_metrics(record(flags, np.zeros(300)), 2.0)["success"] == 0.0
+    # A crash is never a success, even with the flag set.
+    m = episode_metrics(record([True] * 300, np.zeros(300), terminated=True), 2.0)
+    assert m["success"] == 0.0 and m["crash"] == 1.0
+    # Shorter than the window: not a success.
+    assert episode_metrics(record([True] * 50, np.zeros(50)), 2.0)["success"] == 0.0
+    # Waypoint-style window of 0 s: judged on the last step.
+    assert episode_metrics(record([False] * 9 + [True], np.zeros(10)), 0.0)["success"] == 1.0
+
+
+def test_summary_aggregates():
+    ms = [
+        {"success": 1.0, "crash": 0.0, "mean_error": 0.1, "worst_error": 0.5, "energy": 10.0},
+        {"success": 0.0, "crash": 1.0, "mean_error": 0.3, "worst_error": 2.0, "energy": 30.0},
+        {"success": 1.0, "crash": 0.0, "mean_error": 0.2, "worst_error": 0.4, "energy": 20.0},
+        {"success": 0.0, "crash": 0.0, "mean_error": 0.4, "worst_error": 1.0, "energy": 40.0},
+    ]
+    s = summarise(ms)
+    assert s["success_rate"] == 0.5 and s["crash_rate"] == 0.25
+    assert s["mean_error"] == pytest.approx(0.25) and s["worst_error"] == 2.0 and s["energy"] == 25.0
+    with pytest.raises(ValueError, match="no episodes"):
+        summarise([])
+
+
+def test_config_round_trip_and_overrides(tmp_path):
+    config = TrainConfig.build("ppo", "multirotor_gym/Hover-v0",
+                               ["learning_rate=1e-4", "policy_kwargs={net_arch=[32, 32]}", 'env_kwargs.vehicle="hex"'],
+                               seed=3, output=str(tmp_path / "r"))
+    assert config.algo == "PPO"
+    assert config.hyperparams["learning_rate"] == 1e-4
+    assert config.hyperparams["policy_kwargs"] == {"net_arch": [32, 32]}
+    assert config.env_kwargs["vehicle"] == "hex"
+    assert config.hyperparams["n_envs"] == 64  # from agents/hyperparams/ppo.toml
+    path = config.save(tmp_path / "config.toml")
+    assert TrainConfig.load(path) == config
+    assert parse_override("gamma=0.99") == ("gamma", 0.99)
+    assert parse_override("policy=MlpPolicy") == ("policy", "MlpPolicy")
+
+
+BAD = [
+    (["learnin_rate=1e-3"], ValueError, r"unknown hyperparameter\(s\) \['learnin_rate'\] for PPO; valid:"),
+    (["learning_rate=-1"], ValueError, "learning_rate must be a positive number"),
+    (["gamma=1.5"], ValueError, r"gamma must be in \(0, 1\]"),
+    (["n_envs=0"], ValueError, "n_envs must be a positive number"),
+    (["batch_size=12.5"], ValueError, "batch_size must be a positive number"),
+    (["env_kwargs=3"], ValueError, "env_kwargs must be a table"),
+    (["nokey"], ValueError, "override must look like key=value"),
+]
+
+
+@pytest.mark.parametrize("overrides, error, message", BAD)
+def test_bad_hyperparameters_are_clear_errors(overrides, error, message):
+    with pytest.raises(error, match=message):
+        TrainConfig.build("PPO", "multirotor_gym/Hover-v0", overrides)
+
+
+def test_bad_algorithm_env_and_config_file(tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'PPX'"):
+        TrainConfig(algo="PPX")
+    with pytest.raises(ValueError, match="unknown env id 'multirotor_gym/Hoover-v0'"):
+        TrainConfig(env_id="multirotor_gym/Hoover-v0")
+    bad = tmp_path / "c.toml"
+    bad.write_text('algo = "PPO"\ncolour = "red"\n')
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['colour'\]"):
+        TrainConfig.load(bad)
+    with pytest.raises(FileNotFoundError, match="config file not found"):
+        TrainConfig.load(tmp_path / "none.toml")
+
+
+def test_cli_train_then_evaluate(tmp_path, capsys):
+    from multirotor_gym.cli import main
+
+    out = tmp_path / "cli"
+    args = ["train", "--algo", "PPO", "--env", "multirotor_gym/Hover-v0", "--output", str(out), "--no-progress",
+            "--then-evaluate", "2"] + sum((["--hp", h] for h in SHORT["PPO"] + COMMON), [])
+    assert main(args) == 0
+    text = capsys.readouterr().out
+    assert "success" in text and "as trained" in text
