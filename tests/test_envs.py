@@ -208,3 +208,31 @@ def test_rgb_array_render_headless():
     frame = env.render()
     assert frame.shape == (200, 200, 3) and frame.dtype == np.uint8
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10
+
+
+def test_record_video_writes_a_file(tmp_path):
+    env = make("multirotor_gym/Hover-v0", render_mode="rgb_array", render_size=96, episode_seconds=0.3)
+    env = gym.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda i: i == 0, disable_logger=True)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
+        done = terminated or truncated
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_vector_env_seeding():
+    def run(seed):
+        venv = gym.make_vec("multirotor_gym/WindHover-v0", num_envs=3, vectorization_mode="vector_entry_point")
+        obs, _ = venv.reset(seed=seed)
+        out = [obs]
+        for _ in range(30):
+            out.append(venv.step(np.zeros((3, 4), dtype=np.float32))[0])
+        return np.array(out)
+
+    a, b, c = run(7), run(7), run(8)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert not np.array_equal(a[:, 0], a[:, 1])  # envs of one batch differ from each other
