@@ -17,6 +17,7 @@ Frames: world NED, body FRD, as everywhere in `multirotor_gym`.
 from multirotor_gym.control.allocation import AllocationResult, ControlAllocator, RotorSpeedController
 from agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
 from agents.controllers.cascaded import CascadedController, desired_attitude
+from agents.controllers.env_policy import ControllerPolicy
 from agents.controllers.gains import CascadedGains
 from agents.controllers.position import PositionController, aerodynamic_force_estimate
 from agents.controllers.references import (
@@ -30,6 +31,7 @@ __all__ = [
     "AllocationResult",
     "CascadedController",
     "CascadedGains",
+    "ControllerPolicy",
     "ControlAllocator",
     "GeometricAttitudeController",
     "PositionController",

@@ -133,3 +133,7 @@ class MultirotorEnv(gym.Env):
     def reference(self) -> dict[str, np.ndarray]:
         """The task's current reference (position, velocity, ...) for model-based controllers."""
         return {k: v[0].copy() for k, v in self.batch.task.reference().items()}
+
+    def voltage_to_action(self, voltage) -> np.ndarray:
+        """The action (N,) commanding ``voltage`` (N,) [V] (inverse of the action map)."""
+        return self.batch.voltage_to_action(np.reshape(voltage, (1, -1)))[0].astype(np.float32)

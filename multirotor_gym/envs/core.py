@@ -45,31 +45,29 @@ TERMINATION_REASONS = ("", "ground_contact", "out_of_bounds", "diverged")
 _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
 #: Default reward weights (per control step); tasks override and users pass `reward_weights=`.
-#: Penalties are capped (CAPS) so that a step survived is worth more than the
-#: worst shaping penalty: the policy must never prefer crashing early.
+#: Bonuses are bounded in [0, 1] and the penalties are capped so that a step
+#: survived is always worth more than nothing: a policy must never prefer to crash.
 DEFAULT_REWARD_WEIGHTS = {
-    "alive": 2.0,  # per step survived
-    "position": 1.0,  # * 2 tanh(|position error| / 2 m): ~|e| near the target, at most 2
-    "precision": 1.0,  # bonus * exp(-|position error| / 0.1 m)
-    "velocity": 0.1,  # * min(|velocity - reference velocity|, 10 m/s)
-    "attitude": 0.2,  # * (1 - cos tilt)
-    "rate": 0.05,  # * min(|body rates|, 10 rad/s)
+    "alive": 1.0,  # bonus per step survived
+    "position": 1.0,  # bonus * exp(-|e| / 1 m), e the position error
+    "precision": 1.0,  # bonus * exp(-|e| / 0.1 m)
+    "velocity": 0.05,  # * min(|v - v_ref|, 5 m/s)
+    "attitude": 0.1,  # * (1 - cos tilt)
+    "rate": 0.05,  # * min(|omega|, 5 rad/s)
     "smoothness": 0.1,  # * mean (a - a_prev)^2
-    "energy": 0.02,  # * min(electrical power / hover power, 5)
+    "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
     "crash": 10.0,  # once, on termination
 }
+POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
-POSITION_CAP = 2.0  # m
-
-
 COMMON_TERMS = ("position", "precision", "velocity", "attitude", "rate", "smoothness", "energy")
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _common_terms(x, rot, v_world, power, err, vel_ref, action, prev_action, hover_power, bound, ceiling,
                   weights, terms, reason):
-    """Per env: the weighted shaped reward components of COMMON_TERMS (-weight * capped
-    penalty; +weight * bonus for "precision")
+    """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
+    for "position" and "precision", -weight * capped penalty for the others)
     and the termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
     n = action.shape[1]
     for b in range(x.shape[0]):
@@ -80,11 +78,11 @@ def _common_terms(x, rot, v_world, power, err, vel_ref, action, prev_action, hov
         smooth = 0.0
         for i in range(n):
             smooth += (action[b, i] - prev_action[b, i]) ** 2
-        terms[b, 0] = -weights[0] * POSITION_CAP * math.tanh(e / POSITION_CAP)
+        terms[b, 0] = weights[0] * math.exp(-e / POSITION_SCALE)
         terms[b, 1] = weights[1] * math.exp(-e / PRECISION_SCALE)
-        terms[b, 2] = -weights[2] * min(math.sqrt(dv), 10.0)
+        terms[b, 2] = -weights[2] * min(math.sqrt(dv), 5.0)
         terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
-        terms[b, 4] = -weights[4] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 10.0)
+        terms[b, 4] = -weights[4] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 5.0)
         terms[b, 5] = -weights[5] * smooth / n
         terms[b, 6] = -weights[6] * min(power[b] / hover_power, 5.0)
         code = 0
@@ -135,6 +133,7 @@ class Task:
     #: Flight volume: |position error| above this ends the episode [m].
     bound = 20.0
     ceiling = 100.0  # m altitude
+    episode_seconds = math.inf  # set by EpisodeBatch
     reward_weights: dict[str, float] = {}
 
     @classmethod
@@ -207,6 +206,7 @@ class EpisodeBatch:
         if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
             raise ValueError(f"episode_seconds must be a positive number, got {seconds!r}")
         self.max_steps = max(1, int(round(seconds * control_hz)))
+        self.task.episode_seconds = self.max_steps * self.sim.control_dt
         if not (isinstance(obs_noise, (int, float)) and math.isfinite(obs_noise) and obs_noise >= 0):
             raise ValueError(f"obs_noise must be a number >= 0 (std of Gaussian noise), got {obs_noise!r}")
         self.obs_noise = float(obs_noise)
@@ -260,6 +260,11 @@ class EpisodeBatch:
         vmin, vmax = self.sim.voltage_limits()  # per env: battery randomization moves V_max
         self._volt_mid[index] = (0.5 * (vmin + vmax))[index, None]
         self._volt_half[index] = (0.5 * (vmax - vmin))[index, None]
+
+    def voltage_to_action(self, voltage) -> np.ndarray:
+        """The actions (B, N) that command ``voltage`` (B, N) [V]: the inverse of the
+        action map, per env (so model-based controllers can drive the raw interface)."""
+        return np.clip((np.asarray(voltage, dtype=np.float64) - self._volt_mid) / self._volt_half, -1.0, 1.0)
 
     def check_action(self, action, batch: bool) -> np.ndarray:
         shape = (self.sim.num_envs, self.num_rotors) if batch else (self.num_rotors,)

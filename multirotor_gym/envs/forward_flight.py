@@ -101,7 +101,9 @@ class ForwardFlightTask(Task):
         return state
 
     def advance(self):
-        due = np.flatnonzero(self.sim.time >= self.next_command - 1e-9)
+        # No new command at the very end: the last one is what the episode is judged on.
+        t = self.sim.time
+        due = np.flatnonzero((t >= self.next_command - 1e-9) & (t < self.episode_seconds - 1e-9))
         if due.size:
             self._command(due, self.sim.random.view(due))
 

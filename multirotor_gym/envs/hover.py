@@ -7,10 +7,10 @@ per axis, velocity up to ``speed_max`` (1 m/s) per axis and rotor speeds within
 +-20 % of hover. Episode: 10 s at 100 Hz (1000 steps).
 
 Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
-``reward_weights=``): 2 (alive) - 2 tanh(|e| / 2) + exp(-|e| / 0.1 m) -
-0.1 min(|v|, 10) - 0.2 (1 - cos tilt) - 0.05 min(|omega|, 10) -
-0.1 mean(delta action^2) - 0.02 min(P / P_hover, 5), with e the position
-error, P the electrical power from the motor model; -10 once on a crash.
+``reward_weights=``): 1 (alive) + exp(-|e| / 1 m) + exp(-|e| / 0.1 m)
+- 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.05 min(|omega|, 5)
+- 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5), with e the position
+error and P the electrical power from the motor model; -10 once on a crash.
 Task block of the observation: empty.
 Success (evaluation): within 0.1 m of the target with body rates below
 0.1 rad/s.

@@ -95,4 +95,9 @@ class MultirotorVectorEnv(VectorEnv):
         return self.batch.sim.state.copy()
 
     def reference(self) -> dict[str, np.ndarray]:
+        """The tasks' current references (world NED) for model-based controllers."""
         return {k: v.copy() for k, v in self.batch.task.reference().items()}
+
+    def voltage_to_action(self, voltage) -> np.ndarray:
+        """Actions (num_envs, N) commanding ``voltage`` [V] (inverse of the action map)."""
+        return self.batch.voltage_to_action(voltage).astype(np.float32)

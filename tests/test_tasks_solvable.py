@@ -1,0 +1,49 @@
+"""Each task is solvable: the cascaded baseline controller (agents/controllers)
+completes every env id for every preset through the raw voltage interface,
+judged by the evaluation's own success definition
+(`multirotor_gym.training.evaluate`).
+
+Tolerances: every episode of 4 seeded ones succeeds (Hover: within 0.1 m with
+rates below 0.1 rad/s for the last 2 s; Waypoint: all waypoints reached;
+Trajectory: within 0.15 m of the reference for the last 2 s; ForwardFlight:
+air-velocity error < 1 m/s, altitude error < 0.5 m, heading error < 10 deg for the
+last 1 s). WindHover ("moderate" turbulence and gusts, wind unknown to the
+controller): no crash and mean position error over the last 2 s below 0.5 m.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.controllers import ControllerPolicy
+from multirotor_gym import get_vehicle
+from multirotor_gym.training.evaluate import SUCCESS_WINDOW, episode_metrics, run_episodes, task_name
+
+VEHICLES = ["quad_x", "quad_plus", "hex"]
+EPISODES = 4
+
+
+def fly(env_id, vehicle, **kwargs):
+    policy = ControllerPolicy(get_vehicle(vehicle))
+    return run_episodes(env_id, policy, episodes=EPISODES, seed=123, vehicle=vehicle, **kwargs)
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("task", ["Hover", "Waypoint", "Trajectory", "ForwardFlight"])
+def test_controller_completes_task(task, vehicle):
+    env_id = f"multirotor_gym/{task}-v0"
+    records = fly(env_id, vehicle)
+    metrics = [episode_metrics(r, SUCCESS_WINDOW[task_name(env_id)]) for r in records]
+    assert len(metrics) == EPISODES
+    assert all(m["crash"] == 0 for m in metrics)
+    assert all(m["success"] == 1 for m in metrics), [round(m["mean_error"], 3) for m in metrics]
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+def test_controller_holds_position_in_moderate_wind(vehicle):
+    records = fly("multirotor_gym/WindHover-v0", vehicle, severity="moderate")
+    steps = int(round(2.0 / records[0].dt))
+    for r in records:
+        assert not r.terminated
+        assert np.mean(r.position_error[-steps:]) < 0.5
