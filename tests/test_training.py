@@ -99,12 +99,15 @@ def test_config_round_trip_and_overrides(tmp_path):
     path = config.save(tmp_path / "config.toml")
     assert TrainConfig.load(path) == config
     assert parse_override("gamma=0.99") == ("gamma", 0.99)
+    schedule = TrainConfig.build("PPO", "multirotor_gym/Hover-v0", ['learning_rate="lin_1e-3"']).algorithm_kwargs()
+    assert schedule["learning_rate"](1.0) == pytest.approx(1e-3) and schedule["learning_rate"](0.25) == pytest.approx(2.5e-4)
     assert parse_override("policy=MlpPolicy") == ("policy", "MlpPolicy")
 
 
 BAD = [
     (["learnin_rate=1e-3"], ValueError, r"unknown hyperparameter\(s\) \['learnin_rate'\] for PPO; valid:"),
     (["learning_rate=-1"], ValueError, "learning_rate must be a positive number"),
+    (['learning_rate="lin_x"'], ValueError, "learning_rate must be a positive number or 'lin_"),
     (["gamma=1.5"], ValueError, r"gamma must be in \(0, 1\]"),
     (["n_envs=0"], ValueError, "n_envs must be a positive number"),
     (["batch_size=12.5"], ValueError, "batch_size must be a positive number"),

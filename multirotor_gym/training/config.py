@@ -92,6 +92,17 @@ def load_hyperparams(algo: str, env_id: str, directory: Path | None = None) -> d
     return dict(tables.get(env_id, {}))
 
 
+def linear_schedule(name: str, text: str):
+    """rl-zoo's "lin_<x>": x at the start of training, falling linearly to 0."""
+    try:
+        start = float(text.removeprefix("lin_")) if text.startswith("lin_") else None
+    except ValueError:
+        start = None
+    if start is None or not start > 0:
+        raise ValueError(f"hyperparameter {name} must be a positive number or 'lin_<positive number>', got {text!r}")
+    return lambda progress_remaining: progress_remaining * start
+
+
 def _check_positive(name: str, value: Any, kind=(int, float)) -> None:
     if isinstance(value, bool) or not isinstance(value, kind) or value <= 0:
         raise ValueError(f"hyperparameter {name} must be a positive number, got {value!r}")
@@ -130,8 +141,13 @@ class TrainConfig:
         for key in ("gamma", "gae_lambda"):
             if key in hp and not (isinstance(hp[key], (int, float)) and 0 < hp[key] <= 1):
                 raise ValueError(f"hyperparameter {key} must be in (0, 1], got {hp[key]!r}")
-        if "learning_rate" in hp:
-            _check_positive("learning_rate", hp["learning_rate"])
+        for key in ("learning_rate", "clip_range"):
+            if key in hp:
+                value = hp[key]
+                if isinstance(value, str):
+                    linear_schedule(key, value)  # validates "lin_<float>"
+                else:
+                    _check_positive(key, value)
         if "env_kwargs" in hp and not isinstance(hp["env_kwargs"], dict):
             raise ValueError(f"hyperparameter env_kwargs must be a table, got {hp['env_kwargs']!r}")
 
@@ -160,7 +176,12 @@ class TrainConfig:
         return dict(self.hyperparams.get("env_kwargs", {}))
 
     def algorithm_kwargs(self) -> dict[str, Any]:
-        return {k: v for k, v in self.hyperparams.items() if k not in TRAINING_KEYS}
+        """Constructor arguments; "lin_<x>" strings become linear schedules from x to 0."""
+        out = {k: v for k, v in self.hyperparams.items() if k not in TRAINING_KEYS}
+        for key in ("learning_rate", "clip_range"):
+            if isinstance(out.get(key), str):
+                out[key] = linear_schedule(key, out[key])
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
