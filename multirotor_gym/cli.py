@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 
 def _env_overrides(args) -> list[str]:
@@ -78,7 +77,6 @@ def train_main(argv: list[str] | None = None) -> int:
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:
-    import numpy as np
 
     from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
     from multirotor_gym.training.train import load_policy

@@ -47,14 +47,13 @@ def rate(fn, items_per_call: int, seconds: float) -> float:
 def numpy_derivative(spec, x, volt):
     """Same equations as kernels.derivative, vectorised numpy (benchmark reference)."""
     c = spec.coefficients
-    n = spec.num_rotors
     rho, R, nu0 = spec.air_density, spec.rotor_radius, spec.nu0
     k2, k3 = rho * math.pi * R**2, rho * math.pi * R**3
     xi, yi, zi = spec.rotor_positions.T
     sg = spec.spin_directions
     rot = quat_to_rotation(x[:, 6:10] / np.linalg.norm(x[:, 6:10], axis=1, keepdims=True))
     u, v, w = x[:, 3:4], x[:, 4:5], x[:, 5:6]
-    p, q, r = x[:, 10:11], x[:, 11:12], x[:, 12:13]
+    p, q = x[:, 10:11], x[:, 11:12]
     om = x[:, 13:]
     vx = np.sqrt(u**2 + v**2)
     wi = w + p * yi - q * xi

@@ -98,7 +98,6 @@ def test_motor_energy_bookkeeping():
     work done by the rotors (Eq. 16a-b with k_t = k_v), over a throttle transient."""
     spec = get_vehicle("quad_x")
     assert spec.k_t == spec.k_v
-    n = spec.num_rotors
     from multirotor_gym.physics import trim
 
     x = trim(spec).state

@@ -109,7 +109,6 @@ class BatchedSimulation:
         self.power = np.zeros(B)
         #: Rotor speed scale of the normalised observation: hover estimate (constant per spec).
         self.hover_speed = hover_speed_estimate(self.spec)
-        self.hover_power = None
 
     # -- episode control -------------------------------------------------------
     def reset_envs(self, index: np.ndarray, states: np.ndarray) -> None:

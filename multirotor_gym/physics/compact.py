@@ -171,13 +171,10 @@ def airframe_wrench(spec: VehicleSpec, v_air, omega, model: str = DEFAULT_MODEL)
     F_a = -1/2 rho |v_a| (C_D A) * v_a, M_a = -rate_damping * omega, body axes."""
     v_air = np.asarray(v_air, dtype=np.float64)
     omega = np.asarray(omega, dtype=np.float64)
-    if not airframe_active(model):
-        return np.zeros(np.broadcast_shapes(v_air.shape, omega.shape)), np.zeros(
-            np.broadcast_shapes(v_air.shape, omega.shape)
-        )
+    on = 1.0 if airframe_active(model) else 0.0
     speed = np.linalg.norm(v_air, axis=-1, keepdims=True)
-    force = -0.5 * spec.air_density * speed * spec.drag_area * v_air
-    moment = -spec.rate_damping * omega
+    force = -0.5 * on * spec.air_density * speed * spec.drag_area * v_air
+    moment = -on * spec.rate_damping * omega
     return force, moment
 
 

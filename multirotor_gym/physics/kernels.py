@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 
 from multirotor_gym.physics.params import (
     COEF_INDEX as _CI,
