@@ -53,19 +53,20 @@ DEFAULT_REWARD_WEIGHTS = {
     "precision": 1.0,  # bonus * exp(-|e| / 0.1 m)
     "velocity": 0.05,  # * min(|v - v_ref|, 5 m/s)
     "attitude": 0.1,  # * (1 - cos tilt)
-    "rate": 0.05,  # * min(|omega|, 5 rad/s)
+    "heading": 0.1,  # * (1 - cos(yaw - yaw_ref))
+    "rate": 0.1,  # * min(|omega|, 5 rad/s)
     "smoothness": 0.1,  # * mean (a - a_prev)^2
     "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
     "crash": 10.0,  # once, on termination
 }
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
-COMMON_TERMS = ("position", "precision", "velocity", "attitude", "rate", "smoothness", "energy")
+COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy")
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _common_terms(x, rot, v_world, power, err, vel_ref, action, prev_action, hover_power, bound, ceiling,
-                  weights, terms, reason):
+def _common_terms(x, rot, v_world, power, err, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
+                  ceiling, weights, terms, reason):
     """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
     for "position" and "precision", -weight * capped penalty for the others)
     and the termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
@@ -82,9 +83,10 @@ def _common_terms(x, rot, v_world, power, err, vel_ref, action, prev_action, hov
         terms[b, 1] = weights[1] * math.exp(-e / PRECISION_SCALE)
         terms[b, 2] = -weights[2] * min(math.sqrt(dv), 5.0)
         terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
-        terms[b, 4] = -weights[4] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 5.0)
-        terms[b, 5] = -weights[5] * smooth / n
-        terms[b, 6] = -weights[6] * min(power[b] / hover_power, 5.0)
+        terms[b, 4] = -weights[4] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
+        terms[b, 5] = -weights[5] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 5.0)
+        terms[b, 6] = -weights[6] * smooth / n
+        terms[b, 7] = -weights[7] * min(power[b] / hover_power, 5.0)
         code = 0
         if e > bound or -x[b, 2] > ceiling:
             code = 2
@@ -286,7 +288,8 @@ class EpisodeBatch:
         self.steps += 1
         sim, w = self.sim, self.weights
         _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, self.task.position_error(),
-                      self.task.velocity_ref, action, self.prev_action, self.hover_power, self.task.bound,
+                      self.task.velocity_ref, self.task.yaw_ref, action, self.prev_action, self.hover_power,
+                      self.task.bound,
                       self.task.ceiling, self._weight_vector, self._terms, self._reason)
         reason = self._reason.copy()
         terminated = reason > 0

@@ -54,7 +54,7 @@ class ForwardFlightTask(Task):
     name = "ForwardFlight"
     default_episode_seconds = 20.0
     extra_obs_dim = 7
-    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}
+    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
 
     def __init__(self, sim, min_airspeed: float = 0.0, max_airspeed: float = MAX_TRIM_AIRSPEED,
                  command_period: float = 5.0, **options):
@@ -130,7 +130,7 @@ class ForwardFlightTask(Task):
         return np.concatenate([self.velocity_ref[:, :2], self._air_error(), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
 
     def reward_terms(self):
-        return {"airspeed": np.linalg.norm(self._air_error(), axis=1), "heading": 1.0 - np.cos(self._heading_error())}
+        return {"airspeed": np.linalg.norm(self._air_error(), axis=1)}
 
     def success(self, error, rate):
         return ((np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5)

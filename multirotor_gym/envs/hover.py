@@ -8,7 +8,7 @@ per axis, velocity up to ``speed_max`` (1 m/s) per axis and rotor speeds within
 
 Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 ``reward_weights=``): 1 (alive) + exp(-|e| / 1 m) + exp(-|e| / 0.1 m)
-- 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.05 min(|omega|, 5)
+- 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.1 (1 - cos yaw) - 0.1 min(|omega|, 5)
 - 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5), with e the position
 error and P the electrical power from the motor model; -10 once on a crash.
 Task block of the observation: empty.

@@ -16,6 +16,20 @@ import numpy as np
 from multirotor_gym.training.config import TrainConfig, algorithm_class
 
 
+def _SaveNormalizationOnBest(path: Path):
+    """Callback for EvalCallback: save the observation statistics in use when a new
+    best model is saved, so that the best model is evaluated with its own."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SaveNormalization(BaseCallback):
+        def _on_step(self) -> bool:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.model.get_vec_normalize_env().save(str(path))
+            return True
+
+    return SaveNormalization()
+
+
 def make_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None):
     """SB3 VecEnv (monitored) for ``config``'s task, seeded env by env from ``seed``."""
     from stable_baselines3.common.vec_env import VecMonitor
@@ -69,9 +83,11 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
     n = config.n_envs
     eval_freq = max(1, int(hp.get("eval_freq", 200_000)) // n)
     checkpoint_freq = max(1, int(hp.get("checkpoint_freq", 1_000_000)) // n)
+    on_best = _SaveNormalizationOnBest(out / "best" / "vecnormalize.pkl") if normalize else None
     callbacks = CallbackList([
         EvalCallback(eval_env, n_eval_episodes=int(hp.get("eval_episodes", 16)), eval_freq=eval_freq,
-                     best_model_save_path=str(out / "best"), log_path=str(out), deterministic=True, verbose=verbose),
+                     best_model_save_path=str(out / "best"), log_path=str(out), deterministic=True, verbose=verbose,
+                     callback_on_new_best=on_best),
         CheckpointCallback(save_freq=checkpoint_freq, save_path=str(out / "checkpoints"),
                            save_vecnormalize=normalize, verbose=verbose),
     ])
@@ -81,9 +97,6 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
     model.save(out / "model.zip")
     if normalize:
         env.save(str(out / "vecnormalize.pkl"))
-        # The best model was picked with the statistics of its time; they keep
-        # changing, so store the final ones next to it as well.
-        env.save(str(out / "best" / "vecnormalize.pkl"))
     (out / "train_time.txt").write_text(f"{wall:.1f} s for {config.total_timesteps} steps\n")
     env.close()
     eval_env.close()
@@ -91,7 +104,9 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
 
 
 def load_policy(run: str | Path, which: str = "best"):
-    """(model, obs_normalizer) of a saved run; ``which`` is "best" or "final"."""
+    """(model, normalize_obs, config) of a saved run; ``which`` is "best" (falls back
+    to the final model when no evaluation ran) or "final". ``normalize_obs`` applies
+    the observation statistics saved with that model."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     run = Path(run)
@@ -101,9 +116,7 @@ def load_policy(run: str | Path, which: str = "best"):
     if not path.is_file():
         path = run / "model.zip"
     model = cls.load(path, device="cpu")
-    stats = path.parent / "vecnormalize.pkl" if which == "best" else run / "vecnormalize.pkl"
-    if not stats.is_file():
-        stats = run / "vecnormalize.pkl"
+    stats = path.parent / "vecnormalize.pkl"
     normalizer = None
     if stats.is_file():
         normalizer = VecNormalize.load(str(stats), make_vec_env(config, 0, n_envs=1))
