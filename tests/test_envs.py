@@ -236,3 +236,27 @@ def test_vector_env_seeding():
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
     assert not np.array_equal(a[:, 0], a[:, 1])  # envs of one batch differ from each other
+
+
+def test_success_bonus_is_paid_exactly_while_the_success_condition_holds():
+    from multirotor_gym.physics import trim
+
+    env = make("multirotor_gym/Hover-v0", reward_weights={"success": 2.0}).unwrapped
+    env.reset(seed=0)
+    hover = trim(env.vehicle)
+    sim = env.batch.sim
+    action = env.voltage_to_action(hover.voltage).astype(np.float32)
+    for offset, expected in ((0.0, 2.0), (0.5, 0.0)):
+        state = hover.state.copy()
+        state[0:3] = env.batch.task.target[0] + [offset, 0.0, 0.0]
+        sim.state[0] = state
+        _, _, _, _, info = env.step(action)
+        assert info["success"] == (expected > 0)
+        assert info["reward_success"] == pytest.approx(expected)
+    # Spinning at the target: the rate condition fails, no bonus.
+    state = hover.state.copy()
+    state[0:3] = env.batch.task.target[0]
+    state[12] = 0.5
+    sim.state[0] = state
+    _, _, _, _, info = env.step(action)
+    assert not info["success"] and info["reward_success"] == 0.0

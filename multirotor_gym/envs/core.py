@@ -58,6 +58,7 @@ DEFAULT_REWARD_WEIGHTS = {
     "smoothness": 0.1,  # * mean (a - a_prev)^2
     "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
     "crash": 10.0,  # once, on termination
+    "success": 0.0,  # bonus per step while the task's own success condition holds (Task.success)
 }
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
@@ -300,6 +301,13 @@ class EpisodeBatch:
         for name, value in self.task.reward_terms().items():
             components[name] = -w[name] * running * np.nan_to_num(value)
             reward += components[name]
+        if w["success"]:
+            # Ours: a bonus aligned with the evaluation criterion, so that the last
+            # centimetres and the last 0.1 rad/s are worth something to the policy.
+            error = np.linalg.norm(self.task.position_error(), axis=1)
+            held = self.task.success(error, np.linalg.norm(sim.rates, axis=1))
+            components["success"] = w["success"] * running * held
+            reward += components["success"]
         components["alive"] = w["alive"] * running
         components["crash"] = -w["crash"] * terminated
         self.components = components
