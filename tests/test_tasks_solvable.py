@@ -7,13 +7,12 @@ Tolerances: every episode of 4 seeded ones succeeds (Hover: within 0.1 m with
 rates below 0.1 rad/s for the last 2 s; Waypoint: all waypoints reached;
 Trajectory: within 0.15 m of the reference for the last 2 s; ForwardFlight:
 air-velocity error < 1 m/s, altitude error < 0.5 m, heading error < 10 deg for the
-last 1 s). WindHover ("moderate" turbulence and gusts, wind unknown to the
-controller): no crash and mean position error over the last 2 s below 0.5 m.
+last 1 s; WindHover, "moderate" turbulence and gusts unknown to the controller:
+within 0.5 m for the last 2 s).
 """
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from agents.controllers import ControllerPolicy
@@ -30,7 +29,7 @@ def fly(env_id, vehicle, **kwargs):
 
 
 @pytest.mark.parametrize("vehicle", VEHICLES)
-@pytest.mark.parametrize("task", ["Hover", "Waypoint", "Trajectory", "ForwardFlight"])
+@pytest.mark.parametrize("task", ["Hover", "Waypoint", "Trajectory", "ForwardFlight", "WindHover"])
 def test_controller_completes_task(task, vehicle):
     env_id = f"multirotor_gym/{task}-v0"
     records = fly(env_id, vehicle)
@@ -39,11 +38,3 @@ def test_controller_completes_task(task, vehicle):
     assert all(m["crash"] == 0 for m in metrics)
     assert all(m["success"] == 1 for m in metrics), [round(m["mean_error"], 3) for m in metrics]
 
-
-@pytest.mark.parametrize("vehicle", VEHICLES)
-def test_controller_holds_position_in_moderate_wind(vehicle):
-    records = fly("multirotor_gym/WindHover-v0", vehicle, severity="moderate")
-    steps = int(round(2.0 / records[0].dt))
-    for r in records:
-        assert not r.terminated
-        assert np.mean(r.position_error[-steps:]) < 0.5

@@ -1,11 +1,15 @@
 """WindHover-v0: hold position under steady wind, Dryden turbulence and gusts.
 
-As Hover-v0 (same start, reward and success), with ``severity`` = "light",
+As Hover-v0 (same start and reward), with ``severity`` = "light",
 "moderate" (default) or "severe" choosing the composite wind of
 `multirotor_gym.wind.make_wind`: a steady mean wind from a random direction,
 MIL-F-8785C Dryden turbulence and discrete 1-cosine gusts, all scaled with the
 severity. A ``wind=`` argument replaces the composite. The policy does not
 observe the wind; it enters the aerodynamics as air-relative velocity.
+
+Success (evaluation, ours): within 0.5 m of the target. Hover's 0.1 m and
+0.1 rad/s box is not a fair test under turbulence: the cascaded baseline, which
+holds 0.1 m in still air, is shaken out of it by moderate turbulence.
 """
 
 from __future__ import annotations
@@ -28,6 +32,9 @@ class WindHoverTask(HoverTask):
         if options.get("wind") is None:
             options["wind"] = severity
         return options
+
+    def success(self, error, rate):
+        return error < 0.5
 
 
 class WindHoverEnv(MultirotorEnv):

@@ -4,8 +4,9 @@ Episode success (task-specific, on the per-step ``info["success"]`` flag of the
 task and ``terminated``): the episode must not crash, and the flag must hold at
 every step of the final window of `SUCCESS_WINDOW` seconds:
 
-* Hover, WindHover: within 0.1 m of the target with body rates below 0.1 rad/s
-  for the last 2 s;
+* Hover: within 0.1 m of the target with body rates below 0.1 rad/s for the
+  last 2 s;
+* WindHover: within 0.5 m of the target for the last 2 s;
 * Waypoint: every waypoint reached, and within 0.3 m of the last one at the
   final step;
 * Trajectory: within 0.15 m of the reference for the last 2 s;
