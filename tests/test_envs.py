@@ -212,14 +212,14 @@ def test_rgb_array_render_headless():
 
 def test_record_video_writes_a_file(tmp_path):
     env = make("multirotor_gym/Hover-v0", render_mode="rgb_array", render_size=96, episode_seconds=0.3)
-    env = gym.wrappers.RecordVideo(env, str(tmp_path), episode_trigger=lambda i: i == 0, disable_logger=True)
+    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda i: i == 0, disable_logger=True)
     env.reset(seed=0)
     done = False
     while not done:
         _, _, terminated, truncated, _ = env.step(np.zeros(4, dtype=np.float32))
         done = terminated or truncated
     env.close()
-    videos = list(tmp_path.glob("*.mp4"))
+    videos = list((tmp_path / "videos").glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
