@@ -79,7 +79,7 @@ def train_main(argv: list[str] | None = None) -> int:
 def evaluate_main(argv: list[str] | None = None) -> int:
 
     from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
-    from multirotor_gym.training.train import load_policy
+    from multirotor_gym.training.train import load_policy, policy_fn
 
     p = argparse.ArgumentParser(prog="multirotor-gym evaluate", description="Evaluate a trained run.")
     p.add_argument("run", help="run folder written by train")
@@ -95,10 +95,7 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 
     model, normalize_obs, config = load_policy(args.run, args.which)
 
-    def act(obs, venv):
-        action, _ = model.predict(normalize_obs(obs), deterministic=True)
-        return action
-
+    act = policy_fn(model, normalize_obs)
     base = config.env_kwargs
     settings = [("as trained", dict(base))]
     for v in args.vehicle or []:

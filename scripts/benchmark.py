@@ -18,6 +18,7 @@ from agents.controllers import ControllerPolicy
 from multirotor_gym import get_vehicle
 from multirotor_gym.envs import ENV_IDS
 from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
+from multirotor_gym.training.train import load_policy, policy_fn
 
 
 def main() -> None:
@@ -39,14 +40,9 @@ def main() -> None:
             print(f"{name}: {100 * summary['success_rate']:.0f}% success ({time.perf_counter() - start:.0f} s)",
                   flush=True)
     for run in args.runs:
-        from multirotor_gym.training.train import load_policy
-
         model, normalize_obs, config = load_policy(run)
-
-        def act(obs, venv, model=model, normalize_obs=normalize_obs):
-            return model.predict(normalize_obs(obs), deterministic=True)[0]
-
-        summary = evaluate_policy_fn(config.env_id, act, args.episodes, args.seed, **config.env_kwargs)
+        summary = evaluate_policy_fn(config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed,
+                                     **config.env_kwargs)
         vehicle = config.env_kwargs.get("vehicle", "quad_x")
         rows.append((f"{config.env_id.split('/')[1]} {vehicle} {config.algo}", summary))
     print(f"\n{args.episodes} seeded episodes per row (seeds {args.seed}..)")

@@ -127,3 +127,13 @@ def load_policy(run: str | Path, which: str = "best"):
         return normalizer.normalize_obs(obs) if normalizer is not None else obs
 
     return model, normalize_obs, config
+
+
+def policy_fn(model, normalize_obs):
+    """``act(obs, venv)`` for `multirotor_gym.training.evaluate`: the model's
+    deterministic action on normalised observations."""
+
+    def act(obs, venv):
+        return model.predict(normalize_obs(obs), deterministic=True)[0]
+
+    return act
