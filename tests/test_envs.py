@@ -260,3 +260,85 @@ def test_success_bonus_is_paid_exactly_while_the_success_condition_holds():
     sim.state[0] = state
     _, _, _, _, info = env.step(action)
     assert not info["success"] and info["reward_success"] == 0.0
+
+
+def _rz(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# Where the world vectors of each task block sit (start index, length 2 or 3).
+TASK_BLOCK_VECTORS = {
+    "multirotor_gym/Hover-v0": [],
+    "multirotor_gym/WindHover-v0": [],
+    "multirotor_gym/Waypoint-v0": [(0, 3), (3, 3)],
+    "multirotor_gym/Trajectory-v0": [(0, 3), (3, 3), (6, 3), (9, 3)],
+    "multirotor_gym/ForwardFlight-v0": [(0, 2), (2, 3)],
+}
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_heading_frame_observation_is_the_world_one_turned_by_the_yaw(env_id):
+    """Same seed, same actions: the heading-frame observation equals the world-frame
+    one with every world vector turned by -yaw and the attitude reduced to the tilt."""
+    world = make(env_id).unwrapped
+    heading = make(env_id, observation_frame="heading").unwrapped
+    assert heading.observation_space.shape[0] == world.observation_space.shape[0] + 2
+    ow, _ = world.reset(seed=3)
+    oh, _ = heading.reset(seed=3)
+    n = world.batch.num_rotors
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        R = ow[6:15].reshape(3, 3).astype(np.float64)
+        yaw = np.arctan2(R[1, 0], R[0, 0])
+        turn = _rz(-yaw)
+        expected = ow.astype(np.float64).copy()
+        expected[0:3] = turn @ ow[0:3]
+        expected[3:6] = turn @ ow[3:6]
+        expected[6:15] = (turn @ R).ravel()
+        start = 18 + 2 * n
+        for offset, size in TASK_BLOCK_VECTORS[env_id]:
+            v = np.zeros(3)
+            v[:size] = ow[start + offset:start + offset + size]
+            expected[start + offset:start + offset + size] = (turn @ v)[:size]
+        yaw_error = yaw - heading.batch.task.yaw_ref[0]
+        np.testing.assert_allclose(oh[:-2], expected, atol=2e-5)
+        np.testing.assert_allclose(oh[-2:], [np.sin(yaw_error), np.cos(yaw_error)], atol=2e-5)
+        assert abs((turn @ R)[1, 0]) < 1e-5  # the nose has no sideways component: tilt only
+        action = rng.uniform(-0.3, 0.3, n).astype(np.float32)
+        ow = world.step(action)[0]
+        oh = heading.step(action)[0]
+
+
+def test_heading_frame_makes_hover_yaw_invariant():
+    """Two flights that differ only by a turn of everything (vehicle about the target,
+    yaw reference) about the vertical: the physics keeps them turned copies of each
+    other, so heading-frame observations agree step by step; world-frame ones do not."""
+    from multirotor_gym.envs.core import _quat_mul
+
+    observations = {}
+    for frame in ("world", "heading"):
+        venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                            observation_frame=frame)
+        venv.reset(seed=5)
+        batch = venv.unwrapped.batch
+        sim, task = batch.sim, batch.task
+        angle = 2.0
+        state = sim.state[0].copy()
+        state[0:3] = task.target[0] + _rz(angle) @ (state[0:3] - task.target[0])
+        yaw_quat = np.array([[np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)]])
+        state[6:10] = _quat_mul(yaw_quat, state[None, 6:10])[0]  # body velocity, rates, rotors unchanged
+        sim.state[1] = state
+        sim.update_derived()
+        task.yaw_ref[1] = task.yaw_ref[0] + angle
+        rng = np.random.default_rng(1)
+        obs = [batch.observation()]
+        for _ in range(100):
+            action = np.tile(rng.uniform(-0.2, 0.2, (1, 4)), (2, 1)).astype(np.float32)
+            obs.append(venv.step(action)[0])
+        observations[frame] = np.array(obs)
+        np.testing.assert_allclose(sim.position[1], task.target[1] + _rz(angle) @ (sim.position[0] - task.target[0]),
+                                   atol=1e-9)
+    heading, world = observations["heading"], observations["world"]
+    np.testing.assert_allclose(heading[:, 1], heading[:, 0], atol=1e-5)
+    assert np.abs(world[:, 1, 0:3] - world[:, 0, 0:3]).max() > 0.1

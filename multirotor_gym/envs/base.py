@@ -10,6 +10,8 @@ Common keyword arguments of every env:
 * ``control_hz`` (100), ``physics_hz`` (500), ``episode_seconds`` (task default).
 * ``randomize``: domain randomization, see `multirotor_gym.envs.randomization`.
 * ``obs_noise``: std of Gaussian noise added to every observation entry.
+* ``observation_frame``: "world" (default) or "heading" (world vectors turned by
+  the current yaw; see `multirotor_gym.envs.core`).
 * ``reward_weights``: overrides of `multirotor_gym.envs.core.DEFAULT_REWARD_WEIGHTS`.
 * ``render_mode``: None, "rgb_array" or "human"; ``camera``: "chase" or "fixed".
 * task options (see each task).

@@ -19,7 +19,17 @@ body rates            3       p, q, r [rad/s], clipped to +-50
 rotor speeds          N       Omega_i / Omega_hover - 1 (0 at hover), in [-1, 4]
 previous action       N       last action in [-1, 1]
 task block            k       see each task (waypoints, reference preview, ...)
+heading error         2       sin, cos of (yaw - yaw_ref); heading frame only
 ====================  ======  ==================================================
+
+``observation_frame="heading"`` (ours) expresses every world vector of the
+observation (position error, velocity and the task block's vectors) in the
+heading frame: the world NED frame turned by the current yaw, so that x points
+along the nose projected on the horizontal. The attitude block is then the tilt
+alone (rotation body -> heading frame) and the heading error is appended. The
+dynamics without wind do not depend on yaw, so a policy sees the same
+observation for the same flight at any heading and need not learn the control
+law once per heading. ``"world"`` (the default) is the layout of the table.
 
 Action: one value per rotor in [-1, 1] (values beyond are clipped), mapped
 affinely to the motor voltage v_i = V_min + (a_i + 1) / 2 (V_max - V_min)
@@ -62,6 +72,7 @@ DEFAULT_REWARD_WEIGHTS = {
 }
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
+OBSERVATION_FRAMES = ("world", "heading")
 COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy")
 
 
@@ -137,6 +148,7 @@ class Task:
     bound = 20.0
     ceiling = 100.0  # m altitude
     episode_seconds = math.inf  # set by EpisodeBatch
+    observation_frame = "world"  # set by EpisodeBatch
     reward_weights: dict[str, float] = {}
 
     @classmethod
@@ -180,6 +192,17 @@ class Task:
         return error < 0.1
 
     # -- shared ------------------------------------------------------------
+    def to_observation_frame(self, vectors: np.ndarray) -> np.ndarray:
+        """World NED vectors (B, ..., 3) as the observation gives them: unchanged in
+        the world frame, turned by minus the current yaw about down in the heading frame."""
+        if self.observation_frame == "world":
+            return vectors
+        cos, sin = heading_cos_sin(self.sim.rotation)
+        shape = (-1,) + (1,) * (vectors.ndim - 2)
+        cos, sin = cos.reshape(shape), sin.reshape(shape)
+        x, y = vectors[..., 0], vectors[..., 1]
+        return np.stack([cos * x + sin * y, cos * y - sin * x, vectors[..., 2]], axis=-1)
+
     def position_error(self) -> np.ndarray:
         return self.target - self.sim.position
 
@@ -199,12 +222,16 @@ class EpisodeBatch:
     def _build(self, task_class: type[Task], num_envs: int, *, vehicle="quad_x", model: str = "model1",
                wind=None, control_hz: float = 100.0, physics_hz: float = 500.0,
                episode_seconds: float | None = None, randomize=None, obs_noise: float = 0.0,
-               reward_weights: dict[str, float] | None = None, **task_options: Any) -> None:
+               observation_frame: str = "world", reward_weights: dict[str, float] | None = None,
+               **task_options: Any) -> None:
         from multirotor_gym.wind import make_wind
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
         self.sim = BatchedSimulation(vehicle, num_envs, model, control_hz, physics_hz, wind_model, randomize)
         self.task = task_class(self.sim, **task_options)
+        if observation_frame not in OBSERVATION_FRAMES:
+            raise ValueError(f"observation_frame must be one of {list(OBSERVATION_FRAMES)}, got {observation_frame!r}")
+        self.task.observation_frame = observation_frame
         seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
         if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
             raise ValueError(f"episode_seconds must be a positive number, got {seconds!r}")
@@ -238,11 +265,13 @@ class EpisodeBatch:
         omega_max = spec.voltage_max / spec.k_v / self.sim.hover_speed  # no-load speed at V_max, normalised
         lo_x, hi_x = self.task.extra_obs_bounds()
         b = 2 * self.task.bound
+        heading = 2 if observation_frame == "heading" else 0
         self.obs_low = np.concatenate([np.full(3, -b), np.full(3, -VELOCITY_BOUND), np.full(9, -1.0),
-                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x])
+                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x,
+                                       np.full(heading, -1.0)])
         self.obs_high = np.concatenate([np.full(3, b), np.full(3, VELOCITY_BOUND), np.full(9, 1.0),
                                         np.full(3, MAX_RATE), np.full(n, max(4.0, omega_max)), np.full(n, 1.0),
-                                        hi_x])
+                                        hi_x, np.full(heading, 1.0)])
         self.obs_dim = self.obs_low.size
 
     def _hover_power(self) -> float:
@@ -317,19 +346,23 @@ class EpisodeBatch:
 
     # -- observation and info ------------------------------------------------------
     def observation(self) -> np.ndarray:
-        sim = self.sim
-        obs = np.concatenate(
-            [
-                self.task.position_error(),
-                sim.velocity_world,
-                sim.rotation.reshape(-1, 9),
-                sim.rates,
-                sim.rotor_speed / sim.hover_speed - 1.0,
-                self.prev_action,
-                self.task.extra_obs(),
-            ],
-            axis=1,
-        )
+        sim, task = self.sim, self.task
+        # Columns of the rotation matrix are the body axes in world coordinates.
+        attitude = task.to_observation_frame(sim.rotation.transpose(0, 2, 1)).transpose(0, 2, 1)
+        blocks = [
+            task.to_observation_frame(task.position_error()),
+            task.to_observation_frame(sim.velocity_world),
+            attitude.reshape(-1, 9),
+            sim.rates,
+            sim.rotor_speed / sim.hover_speed - 1.0,
+            self.prev_action,
+            task.extra_obs(),
+        ]
+        if task.observation_frame == "heading":
+            cos, sin = heading_cos_sin(sim.rotation)
+            cos_ref, sin_ref = np.cos(task.yaw_ref), np.sin(task.yaw_ref)
+            blocks.append(np.stack([sin * cos_ref - cos * sin_ref, cos * cos_ref + sin * sin_ref], axis=1))
+        obs = np.concatenate(blocks, axis=1)
         if self.obs_noise > 0:
             obs += self.obs_noise * sim.random.standard_normal((sim.num_envs, obs.shape[1]))
         if not np.isfinite(obs).all():  # a diverged env: keep the observation inside the space
@@ -359,6 +392,16 @@ class EpisodeBatch:
             info[f"reward_{key}"] = value
         info["termination"] = _REASON_NAMES[self._reason if reason is None else reason]
         return info
+
+
+def heading_cos_sin(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of the yaw of rotation matrices (B, 3, 3), from the nose axis
+    projected on the horizontal (nose straight up or down: yaw 0)."""
+    x, y = rotation[:, 0, 0], rotation[:, 1, 0]
+    norm = np.hypot(x, y)
+    level = norm > 1e-9
+    safe = np.where(level, norm, 1.0)
+    return np.where(level, x / safe, 1.0), np.where(level, y / safe, 0.0)
 
 
 def initial_state_near_hover(sim: BatchedSimulation, rng, centre: np.ndarray, radius: float, tilt_max: float,

@@ -10,7 +10,8 @@ H-force, inflow change and thrust loss with speed) matter here.
 The position-error block holds only the altitude error (north and east zero).
 Task block of the observation (7): commanded air velocity in the world's
 horizontal plane V_cmd (cos psi_cmd, sin psi_cmd) (2) [m/s], air-velocity error
-(v - v_wind) - V_cmd (cos, sin, 0) in the world frame (3) [m/s], and the heading
+(v - v_wind) - V_cmd (cos, sin, 0) in the world frame (3) [m/s] (both turned into
+the heading frame with ``observation_frame="heading"``), and the heading
 error as (sin, cos)(psi - psi_cmd) (2).
 Reward: the common terms (position = altitude error; velocity weight 0), plus
 ``airspeed`` 0.5 * |air-velocity error| and ``heading`` 0.5 * (1 - cos heading error).
@@ -127,7 +128,8 @@ class ForwardFlightTask(Task):
 
     def extra_obs(self):
         d = self._heading_error()
-        return np.concatenate([self.velocity_ref[:, :2], self._air_error(), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
+        return np.concatenate([self.to_observation_frame(self.velocity_ref)[:, :2],
+                               self.to_observation_frame(self._air_error()), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
 
     def reward_terms(self):
         return {"airspeed": np.linalg.norm(self._air_error(), axis=1)}

@@ -7,7 +7,8 @@ before at 5 to 15 m altitude. The current waypoint counts as reached within
 is held). Episode: 20 s.
 
 Task block of the observation (3 * ``lookahead``, default 6): the ``lookahead``
-waypoints after the current one, relative to the vehicle, world NED [m] (the
+waypoints after the current one, relative to the vehicle, world NED [m] (or the
+heading frame, see `multirotor_gym.envs.core`; the
 last waypoint repeats at the end of the course). The current one is the
 position-error block.
 Reward: the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the current
@@ -79,7 +80,8 @@ class WaypointTask(Task):
     def extra_obs(self):
         rows = np.arange(self.sim.num_envs)[:, None]
         ahead = np.minimum(self.current[:, None] + 1 + np.arange(self.lookahead), self.num_waypoints - 1)
-        return (self.waypoints[rows, ahead] - self.sim.position[:, None, :]).reshape(self.sim.num_envs, -1)
+        offsets = self.waypoints[rows, ahead] - self.sim.position[:, None, :]
+        return self.to_observation_frame(offsets).reshape(self.sim.num_envs, -1)
 
     def reward_terms(self):
         return {"waypoint": self._reached}
