@@ -137,6 +137,20 @@ def _info_terms(x, air, err, nu0, radius, out):
         out[b, 5] = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
 
 
+@nb.njit(cache=True, nogil=True)
+def _turn_by_yaw(vectors, heading):
+    """Vectors (B, M, 3) turned by minus the yaw whose cos, sin are ``heading`` (B, 2)."""
+    out = np.empty_like(vectors)
+    for b in range(vectors.shape[0]):
+        c, s = heading[b, 0], heading[b, 1]
+        for m in range(vectors.shape[1]):
+            x, y = vectors[b, m, 0], vectors[b, m, 1]
+            out[b, m, 0] = c * x + s * y
+            out[b, m, 1] = c * y - s * x
+            out[b, m, 2] = vectors[b, m, 2]
+    return out
+
+
 class Task:
     """Base class of a batched task. Subclasses set `extra_obs_dim` and implement
     `sample_episode` and (optionally) `advance`, `extra_obs`, `reward_terms`."""
@@ -197,11 +211,8 @@ class Task:
         the world frame, turned by minus the current yaw about down in the heading frame."""
         if self.observation_frame == "world":
             return vectors
-        cos, sin = heading_cos_sin(self.sim.rotation)
-        shape = (-1,) + (1,) * (vectors.ndim - 2)
-        cos, sin = cos.reshape(shape), sin.reshape(shape)
-        x, y = vectors[..., 0], vectors[..., 1]
-        return np.stack([cos * x + sin * y, cos * y - sin * x, vectors[..., 2]], axis=-1)
+        flat = np.ascontiguousarray(vectors, dtype=np.float64).reshape(len(vectors), -1, 3)
+        return _turn_by_yaw(flat, self.sim.heading).reshape(vectors.shape)
 
     def position_error(self) -> np.ndarray:
         return self.target - self.sim.position
@@ -359,7 +370,7 @@ class EpisodeBatch:
             task.extra_obs(),
         ]
         if task.observation_frame == "heading":
-            cos, sin = heading_cos_sin(sim.rotation)
+            cos, sin = sim.heading[:, 0], sim.heading[:, 1]
             cos_ref, sin_ref = np.cos(task.yaw_ref), np.sin(task.yaw_ref)
             blocks.append(np.stack([sin * cos_ref - cos * sin_ref, cos * cos_ref + sin * sin_ref], axis=1))
         obs = np.concatenate(blocks, axis=1)
@@ -392,16 +403,6 @@ class EpisodeBatch:
             info[f"reward_{key}"] = value
         info["termination"] = _REASON_NAMES[self._reason if reason is None else reason]
         return info
-
-
-def heading_cos_sin(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """cos and sin of the yaw of rotation matrices (B, 3, 3), from the nose axis
-    projected on the horizontal (nose straight up or down: yaw 0)."""
-    x, y = rotation[:, 0, 0], rotation[:, 1, 0]
-    norm = np.hypot(x, y)
-    level = norm > 1e-9
-    safe = np.where(level, norm, 1.0)
-    return np.where(level, x / safe, 1.0), np.where(level, y / safe, 0.0)
 
 
 def initial_state_near_hover(sim: BatchedSimulation, rng, centre: np.ndarray, radius: float, tilt_max: float,

@@ -25,9 +25,10 @@ from multirotor_gym.vehicles.spec import VehicleSpec
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _derived(x, volt, wind, prm, rot, v_world, v_air, current, power):
-    """Per env: rotation matrix (body->world, row-major), world velocity, body-axis
-    airspeed vector, motor currents (Eq. 16a at steady state) and electrical power."""
+def _derived(x, volt, wind, prm, rot, heading, v_world, v_air, current, power):
+    """Per env: rotation matrix (body->world, row-major), cos and sin of the yaw,
+    world velocity, body-axis airspeed vector, motor currents (Eq. 16a at steady
+    state) and electrical power."""
     n = volt.shape[1]
     for b in range(x.shape[0]):
         qw, qx, qy, qz = x[b, 6], x[b, 7], x[b, 8], x[b, 9]
@@ -41,6 +42,10 @@ def _derived(x, volt, wind, prm, rot, v_world, v_air, current, power):
         r[6] = 2.0 * (qx * qz - qw * qy)
         r[7] = 2.0 * (qy * qz + qw * qx)
         r[8] = 1.0 - 2.0 * (qx * qx + qy * qy)
+        # Yaw from the nose axis projected on the horizontal; nose straight up or down: yaw 0.
+        level = math.sqrt(r[0] * r[0] + r[3] * r[3])
+        heading[b, 0] = r[0] / level if level > 1e-9 else 1.0
+        heading[b, 1] = r[3] / level if level > 1e-9 else 0.0
         u, v, w = x[b, 3], x[b, 4], x[b, 5]
         for i in range(3):
             v_world[b, i] = r[3 * i] * u + r[3 * i + 1] * v + r[3 * i + 2] * w
@@ -103,6 +108,8 @@ class BatchedSimulation:
         self.time = np.zeros(B)
         self._work = np.empty((B, 5, N_BODY + n))
         self.rotation = np.zeros((B, 3, 3))
+        #: cos and sin of the yaw (B, 2), for heading-frame observations.
+        self.heading = np.zeros((B, 2))
         self.velocity_world = np.zeros((B, 3))
         self.air_velocity = np.zeros((B, 3))
         self.current = np.zeros((B, n))
@@ -137,7 +144,7 @@ class BatchedSimulation:
         self.update_derived()
 
     def update_derived(self) -> None:
-        _derived(self.state, self.voltage, self.wind_world, self.params, self.rotation.reshape(-1, 9),
+        _derived(self.state, self.voltage, self.wind_world, self.params, self.rotation.reshape(-1, 9), self.heading,
                  self.velocity_world, self.air_velocity, self.current, self.power)
 
     # -- views -------------------------------------------------------------
