@@ -11,7 +11,8 @@ with tilt up to 15 deg. Episode: 15 s.
 
 Task block of the observation (12): reference position at t + 0.5, 1.0 and
 1.5 s relative to the vehicle (3 x 3, world NED [m]) and the reference
-velocity now (3) [m/s] (or all four in the heading frame, see `multirotor_gym.envs.core`). The position-error block is the reference now.
+velocity now (3) [m/s] (or all four in the heading frame, see
+`multirotor_gym.envs.core`). The position-error block is the reference now.
 Reward: the common shaped terms of `DEFAULT_REWARD_WEIGHTS`, velocity measured
 against the reference velocity.
 Success: within 0.15 m of the reference.
