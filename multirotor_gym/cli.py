@@ -91,7 +91,13 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     p.add_argument("--model", action="append", help="evaluate under other model variants (repeatable)")
     p.add_argument("--video", help="record one episode to this folder (mp4 needs moviepy)")
     p.add_argument("--plot", help="save a plot of one episode to this PNG file")
+    p.add_argument("--checkpoints", action="store_true",
+                   help="evaluate every checkpoint (as trained): success against training steps, steps to --target")
+    p.add_argument("--target", type=float, default=0.95, help="success rate that counts as solved (with --checkpoints)")
+    p.add_argument("--curve", help="with --checkpoints: save success against steps to this PNG file")
     args = p.parse_args(argv)
+    if args.checkpoints:
+        return _evaluate_checkpoints(args)
 
     model, normalize_obs, config = load_policy(args.run, args.which)
 
@@ -111,6 +117,55 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     print(format_table(rows))
     if args.plot or args.video:
         _record(config, model, normalize_obs, args)
+    return 0
+
+
+def _evaluate_checkpoints(args) -> int:
+    """Success of every checkpoint of a run and the first that reaches ``args.target``."""
+    from pathlib import Path
+
+    from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
+    from multirotor_gym.training.train import checkpoints, load_policy, policy_fn
+
+    found = checkpoints(args.run)
+    if not found:
+        print(f"no checkpoints in {args.run}/checkpoints")
+        return 1
+    rows, curve = [], []
+    for steps, _, _ in found:
+        model, normalize_obs, config = load_policy(args.run, steps)
+        summary = evaluate_policy_fn(config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed,
+                                     **config.env_kwargs)
+        rows.append((f"{steps:,} steps", summary))
+        curve.append((steps, summary["success_rate"]))
+        print(f"{steps:>12,} steps: {100 * summary['success_rate']:5.1f}% success", flush=True)
+    print(f"{config.algo} on {config.env_id}, checkpoints, {args.episodes} seeded episodes each (seeds {args.seed}..)")
+    print(format_table(rows))
+    solved = next((steps for steps, rate in curve if rate >= args.target), None)
+    timing = Path(args.run, "train_time.txt")
+    if solved is None:
+        print(f"steps to {100 * args.target:.0f} % success: not reached")
+    else:
+        text = f"steps to {100 * args.target:.0f} % success: {solved:,}"
+        if timing.is_file():  # "<seconds> s for <steps> steps"
+            seconds, _, _, total, _ = timing.read_text().split()
+            text += f" (about {float(seconds) * solved / int(total):.0f} s of this run's training)"
+        print(text)
+    if args.curve:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(6, 3.5))
+        ax.plot([c[0] / 1e6 for c in curve], [100 * c[1] for c in curve], "o-")
+        ax.axhline(100 * args.target, color="grey", ls="--", lw=1)
+        ax.set(xlabel="training steps [millions]", ylabel="success [%]", ylim=(-2, 102),
+               title=f"{config.algo} {config.env_id.split('/')[-1]} {config.env_kwargs.get('vehicle', 'quad_x')}")
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(args.curve, dpi=120)
+        print(f"curve saved to {args.curve}")
     return 0
 
 

@@ -144,3 +144,37 @@ def test_cli_train_then_evaluate(tmp_path, capsys):
     assert main(args) == 0
     text = capsys.readouterr().out
     assert "success" in text and "as trained" in text
+
+
+def test_checkpoints_reload_and_evaluate(tmp_path, capsys):
+    """Checkpoints are listed by step count, each reloads with its own observation
+    statistics, and `evaluate --checkpoints` reports success against steps."""
+    from multirotor_gym.cli import main
+    from multirotor_gym.training.train import checkpoints
+
+    hp = [h for h in SHORT["PPO"] + COMMON if not h.startswith("checkpoint_freq")] + ["checkpoint_freq=1024"]
+    config = TrainConfig.build("PPO", "multirotor_gym/Hover-v0", hp, seed=2, output=str(tmp_path / "run"))
+    out = train(config, progress_bar=False)
+    found = checkpoints(out)
+    assert [steps for steps, _, _ in found] == [1024, 2048]
+    assert all(zip_.is_file() and stats.is_file() for _, zip_, stats in found)
+    from stable_baselines3 import PPO
+
+    obs = np.random.default_rng(1).normal(size=(4, 26)).astype(np.float32)
+    actions = []
+    for steps, zip_, _ in found:
+        model, _, _ = load_policy(out, which=steps)
+        actions.append(model.predict(obs, deterministic=True)[0])
+        np.testing.assert_array_equal(actions[-1], PPO.load(zip_, device="cpu").predict(obs, deterministic=True)[0])
+    # A checkpoint is taken as the rollout that ends at its step count is complete,
+    # before the update: 1024 is the initial policy, 2048 has had one update.
+    assert not np.array_equal(actions[0], actions[1])
+    with pytest.raises(ValueError, match="no checkpoint at 999 steps"):
+        load_policy(out, which=999)
+
+    assert main(["evaluate", str(out), "--checkpoints", "--episodes", "2", "--target", "0.0",
+                 "--curve", str(tmp_path / "curve.png")]) == 0
+    text = capsys.readouterr().out
+    assert "1,024 steps" in text and "2,048 steps" in text
+    assert "steps to 0 % success: 1,024" in text  # the first checkpoint reaches a 0 % target
+    assert (tmp_path / "curve.png").stat().st_size > 0

@@ -105,18 +105,38 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
 
 def load_policy(run: str | Path, which: str = "best"):
     """(model, normalize_obs, config) of a saved run; ``which`` is "best" (falls back
-    to the final model when no evaluation ran) or "final". ``normalize_obs`` applies
-    the observation statistics saved with that model."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
+    to the final model when no evaluation ran), "final" or the step count of a
+    checkpoint (see `checkpoints`). ``normalize_obs`` applies the observation
+    statistics saved with that model."""
     run = Path(run)
     config = TrainConfig.load(run / "config.toml")
-    cls = algorithm_class(config.algo)
-    path = run / "best" / "best_model.zip" if which == "best" else run / "model.zip"
-    if not path.is_file():
-        path = run / "model.zip"
-    model = cls.load(path, device="cpu")
-    stats = path.parent / "vecnormalize.pkl"
+    if which in ("best", "final"):
+        path = run / "best" / "best_model.zip" if which == "best" else run / "model.zip"
+        if not path.is_file():
+            path = run / "model.zip"
+        stats = path.parent / "vecnormalize.pkl"
+    else:
+        found = dict((steps, (zip_, pkl)) for steps, zip_, pkl in checkpoints(run))
+        if int(which) not in found:
+            raise ValueError(f"no checkpoint at {which} steps in {run}; there are {sorted(found)}")
+        path, stats = found[int(which)]
+    model = algorithm_class(config.algo).load(path, device="cpu")
+    return model, _observation_normalizer(config, stats), config
+
+
+def checkpoints(run: str | Path) -> list[tuple[int, Path, Path]]:
+    """(steps, model zip, observation statistics) of a run's checkpoints, by steps."""
+    found = []
+    for zip_ in Path(run, "checkpoints").glob("rl_model_*_steps.zip"):
+        steps = int(zip_.stem.split("_")[-2])
+        found.append((steps, zip_, zip_.with_name(f"rl_model_vecnormalize_{steps}_steps.pkl")))
+    return sorted(found)
+
+
+def _observation_normalizer(config: TrainConfig, stats: Path):
+    """``normalize_obs(obs)`` with the statistics in ``stats`` (identity without the file)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
     normalizer = None
     if stats.is_file():
         normalizer = VecNormalize.load(str(stats), make_vec_env(config, 0, n_envs=1))
@@ -126,7 +146,7 @@ def load_policy(run: str | Path, which: str = "best"):
     def normalize_obs(obs: np.ndarray) -> np.ndarray:
         return normalizer.normalize_obs(obs) if normalizer is not None else obs
 
-    return model, normalize_obs, config
+    return normalize_obs
 
 
 def policy_fn(model, normalize_obs):
