@@ -68,7 +68,7 @@ DEFAULT_REWARD_WEIGHTS = {
     "smoothness": 0.1,  # * mean (a - a_prev)^2
     "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
     "crash": 10.0,  # once, on termination
-    "success": 0.0,  # bonus per step while the task's own success condition holds (Task.success)
+    "success": 1.0,  # bonus per step while the task's own success condition holds (Task.success)
 }
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
@@ -78,10 +78,11 @@ COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rat
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _common_terms(x, rot, v_world, power, err, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
-                  ceiling, weights, terms, reason):
+                  ceiling, weights, terms, norms, reason):
     """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
-    for "position" and "precision", -weight * capped penalty for the others)
-    and the termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
+    for "position" and "precision", -weight * capped penalty for the others),
+    |position error| and |body rates| (``norms``) and the termination code
+    (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
     n = action.shape[1]
     for b in range(x.shape[0]):
         e = math.sqrt(err[b, 0] ** 2 + err[b, 1] ** 2 + err[b, 2] ** 2)
@@ -96,7 +97,10 @@ def _common_terms(x, rot, v_world, power, err, vel_ref, yaw_ref, action, prev_ac
         terms[b, 2] = -weights[2] * min(math.sqrt(dv), 5.0)
         terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
         terms[b, 4] = -weights[4] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
-        terms[b, 5] = -weights[5] * min(math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2), 5.0)
+        rate_norm = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
+        norms[b, 0] = e
+        norms[b, 1] = rate_norm
+        terms[b, 5] = -weights[5] * min(rate_norm, 5.0)
         terms[b, 6] = -weights[6] * smooth / n
         terms[b, 7] = -weights[7] * min(power[b] / hover_power, 5.0)
         code = 0
@@ -272,6 +276,7 @@ class EpisodeBatch:
         self._volt_half = np.zeros((B, 1))
         self._info_out = np.zeros((B, 6))
         self._reason = np.zeros(B, dtype=np.int64)
+        self._norms = np.zeros((B, 2))
         self.components: dict[str, np.ndarray] = {}
         omega_max = spec.voltage_max / spec.k_v / self.sim.hover_speed  # no-load speed at V_max, normalised
         lo_x, hi_x = self.task.extra_obs_bounds()
@@ -330,8 +335,7 @@ class EpisodeBatch:
         sim, w = self.sim, self.weights
         _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, self.task.position_error(),
                       self.task.velocity_ref, self.task.yaw_ref, action, self.prev_action, self.hover_power,
-                      self.task.bound,
-                      self.task.ceiling, self._weight_vector, self._terms, self._reason)
+                      self.task.bound, self.task.ceiling, self._weight_vector, self._terms, self._norms, self._reason)
         reason = self._reason.copy()
         terminated = reason > 0
         terms = self._terms.copy()
@@ -344,8 +348,7 @@ class EpisodeBatch:
         if w["success"]:
             # Ours: a bonus aligned with the evaluation criterion, so that the last
             # centimetres and the last 0.1 rad/s are worth something to the policy.
-            error = np.linalg.norm(self.task.position_error(), axis=1)
-            held = self.task.success(error, np.linalg.norm(sim.rates, axis=1))
+            held = self.task.success(self._norms[:, 0], self._norms[:, 1])
             components["success"] = w["success"] * running * held
             reward += components["success"]
         components["alive"] = w["alive"] * running

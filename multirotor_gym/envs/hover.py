@@ -9,11 +9,12 @@ per axis, velocity up to ``speed_max`` (1 m/s) per axis and rotor speeds within
 Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 ``reward_weights=``): 1 (alive) + exp(-|e| / 1 m) + 2 exp(-|e| / 0.1 m)
 - 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.1 (1 - cos yaw) - 0.05 min(|omega|, 5)
-- 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5), with e the position
-error and P the electrical power from the motor model; -10 once on a crash.
-The precision weight 2 and the rate weight 0.05 (against 1 and 0.1 in the
-common defaults) were the better of the settings tried with PPO (README,
-Training): a heavier rate penalty taught policies to drift rather than correct.
+- 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5) + 1 [success condition
+below holds], with e the position error and P the electrical power from the
+motor model; -10 once on a crash. The precision weight 2 and the rate weight
+0.05 (against 1 and 0.1 in the common defaults) were the better of the settings
+tried with PPO (README, Training); the success term is what took PPO from
+about half to all episodes inside the 0.1 rad/s rate limit.
 Task block of the observation: empty.
 Success (evaluation): within 0.1 m of the target with body rates below
 0.1 rad/s.
