@@ -342,3 +342,31 @@ def test_heading_frame_makes_hover_yaw_invariant():
     heading, world = observations["heading"], observations["world"]
     np.testing.assert_allclose(heading[:, 1], heading[:, 0], atol=1e-5)
     assert np.abs(world[:, 1, 0:3] - world[:, 0, 0:3]).max() > 0.1
+
+
+def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
+    """Flying the course with the cascaded controller: the position bonus is on the
+    course left, so it does not fall when the target moves on to the next waypoint
+    (on the distance to the current waypoint it would fall from ~0.7 to ~0.02), and
+    the progress term adds up to 10 per metre of course flown."""
+    from agents.controllers import ControllerPolicy
+
+    venv = gym.make_vec("multirotor_gym/Waypoint-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=0)
+    task = venv.unwrapped.batch.task
+    start_left = task._course_left.copy()
+    policy = ControllerPolicy(venv.unwrapped.batch.sim.spec)
+    progress, switches = np.zeros(4), 0
+    previous_bonus, previous_current = None, task.current.copy()
+    for _ in range(1999):
+        obs, _, terminated, truncated, info = venv.step(policy(obs, venv.unwrapped))
+        assert not terminated.any()
+        progress += info["reward_progress"]
+        moved = task.current != previous_current
+        if previous_bonus is not None and moved.any():
+            switches += moved.sum()
+            assert np.all(info["reward_position"][moved] > previous_bonus[moved] - 0.05)
+        previous_bonus, previous_current = info["reward_position"].copy(), task.current.copy()
+    assert switches == 16 and np.all(task.current == 4)
+    np.testing.assert_allclose(progress, 10.0 * (start_left - task._course_left), rtol=1e-9)
+    assert np.all(start_left > 11.0)  # 4 legs of 3-5 m, the first from a start within 1 m of its beginning

@@ -77,10 +77,10 @@ COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rat
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _common_terms(x, rot, v_world, power, err, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
+def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
                   ceiling, weights, terms, norms, reason):
     """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
-    for "position" and "precision", -weight * capped penalty for the others),
+    for "position" and "precision", on |err| + offset; -weight * capped penalty for the others),
     |position error| and |body rates| (``norms``) and the termination code
     (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
     n = action.shape[1]
@@ -92,8 +92,8 @@ def _common_terms(x, rot, v_world, power, err, vel_ref, yaw_ref, action, prev_ac
         smooth = 0.0
         for i in range(n):
             smooth += (action[b, i] - prev_action[b, i]) ** 2
-        terms[b, 0] = weights[0] * math.exp(-e / POSITION_SCALE)
-        terms[b, 1] = weights[1] * math.exp(-e / PRECISION_SCALE)
+        terms[b, 0] = weights[0] * math.exp(-(e + offset[b]) / POSITION_SCALE)
+        terms[b, 1] = weights[1] * math.exp(-(e + offset[b]) / PRECISION_SCALE)
         terms[b, 2] = -weights[2] * min(math.sqrt(dv), 5.0)
         terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
         terms[b, 4] = -weights[4] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
@@ -184,6 +184,7 @@ class Task:
         self.velocity_ref = np.zeros((B, 3))
         self.acceleration_ref = np.zeros((B, 3))
         self.yaw_ref = np.zeros(B)
+        self._no_offset = np.zeros(B)
 
     # -- to implement ------------------------------------------------------
     def sample_episode(self, index: np.ndarray, rng) -> np.ndarray:
@@ -203,6 +204,11 @@ class Task:
     def reward_terms(self) -> dict[str, np.ndarray]:
         """Task-specific penalties (positive numbers, weighted by `reward_weights`)."""
         return {}
+
+    def bonus_offset(self) -> np.ndarray:
+        """Per env: distance [m] added to |position error| in the position and
+        precision bonuses (Waypoint: the rest of the course). Zero by default."""
+        return self._no_offset
 
     def success(self, error: np.ndarray, rate: np.ndarray) -> np.ndarray:
         """Per env: is the vehicle doing what the task asks right now (for evaluation)?
@@ -334,7 +340,7 @@ class EpisodeBatch:
         self.steps += 1
         sim, w = self.sim, self.weights
         _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, self.task.position_error(),
-                      self.task.velocity_ref, self.task.yaw_ref, action, self.prev_action, self.hover_power,
+                      self.task.bonus_offset(), self.task.velocity_ref, self.task.yaw_ref, action, self.prev_action, self.hover_power,
                       self.task.bound, self.task.ceiling, self._weight_vector, self._terms, self._norms, self._reason)
         reason = self._reason.copy()
         terminated = reason > 0

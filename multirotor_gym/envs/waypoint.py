@@ -11,8 +11,14 @@ waypoints after the current one, relative to the vehicle, world NED [m] (or the
 heading frame, see `multirotor_gym.envs.core`; the
 last waypoint repeats at the end of the course). The current one is the
 position-error block.
-Reward: the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the current
-waypoint, plus ``waypoint`` (+10) each time one is reached.
+Reward (ours): the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the current
+waypoint, with the position and precision bonuses on the course left (distance
+to the current waypoint plus the legs after it) rather than on the distance to
+the current waypoint alone, plus ``progress`` (+10 per metre by which the course
+left shrank in the step) and ``waypoint`` (+10 each time one is reached); the
+velocity weight is 0.02. With bonuses on the distance to the current waypoint,
+reaching one cost more bonus (the target jumps 3-5 m away) than it paid, and
+PPO learnt to hover 1.2 m short of the first waypoint.
 Success: every waypoint reached and within 0.3 m of the last.
 """
 
@@ -28,7 +34,9 @@ from multirotor_gym.envs.vector import MultirotorVectorEnv
 class WaypointTask(Task):
     name = "Waypoint"
     default_episode_seconds = 20.0
-    reward_weights = {"waypoint": -10.0}  # negative weight on a count: a bonus
+    # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
+    # of the course flown; the velocity penalty is light because moving is the task.
+    reward_weights = {"waypoint": -10.0, "progress": -10.0, "velocity": 0.02}
 
     def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
         super().__init__(sim, **options)
@@ -46,6 +54,10 @@ class WaypointTask(Task):
         self.waypoints = np.zeros((B, num_waypoints, 3))
         self.current = np.zeros(B, dtype=np.int64)
         self._reached = np.zeros(B)
+        # rest[b, j]: course length from waypoint j to the last one (0 for the last).
+        self._rest = np.zeros((B, num_waypoints + 1))
+        self._course_left = np.zeros(B)
+        self._progress = np.zeros(B)
 
     def extra_obs_bounds(self):
         return np.full(self.extra_obs_dim, -2 * self.bound), np.full(self.extra_obs_dim, 2 * self.bound)
@@ -67,7 +79,14 @@ class WaypointTask(Task):
         self.current[index] = 0
         self.target[index] = points[:, 0]
         self.yaw_ref[index] = 0.0
-        return initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
+        legs = np.linalg.norm(np.diff(points, axis=1), axis=2)  # (k, K - 1)
+        rest = np.zeros((k, K + 1))
+        rest[:, :K - 1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
+        self._rest[index] = rest
+        states = initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
+        self._course_left[index] = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1) + rest[:, 0]
+        self._progress[index] = 0.0
+        return states
 
     def advance(self):
         reached = np.linalg.norm(self.position_error(), axis=1) < self.reach_radius
@@ -76,6 +95,14 @@ class WaypointTask(Task):
         self.current[moving] += 1
         rows = np.arange(self.sim.num_envs)
         self.target[:] = self.waypoints[rows, np.minimum(self.current, self.num_waypoints - 1)]
+        # Course left: to the current waypoint, then along the legs. It does not jump
+        # when a waypoint is reached (the target moves on by exactly one leg).
+        left = np.linalg.norm(self.position_error(), axis=1) + self.bonus_offset()
+        self._progress = self._course_left - left
+        self._course_left = left
+
+    def bonus_offset(self):
+        return self._rest[np.arange(self.sim.num_envs), self.current]
 
     def extra_obs(self):
         rows = np.arange(self.sim.num_envs)[:, None]
@@ -84,7 +111,7 @@ class WaypointTask(Task):
         return self.to_observation_frame(offsets).reshape(self.sim.num_envs, -1)
 
     def reward_terms(self):
-        return {"waypoint": self._reached}
+        return {"waypoint": self._reached, "progress": self._progress}
 
     def success(self, error, rate):
         return (self.current >= self.num_waypoints) & (error < self.reach_radius)
