@@ -370,3 +370,14 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     assert switches == 16 and np.all(task.current == 4)
     np.testing.assert_allclose(progress, 10.0 * (start_left - task._course_left), rtol=1e-9)
     assert np.all(start_left > 11.0)  # 4 legs of 3-5 m, the first from a start within 1 m of its beginning
+
+
+def test_rate_precision_bonus_follows_the_body_rates():
+    env = make("multirotor_gym/Hover-v0", reward_weights={"rate_precision": 1.5}).unwrapped
+    env.reset(seed=0)
+    assert make("multirotor_gym/Hover-v0").unwrapped.batch.weights["rate_precision"] == 0.0  # off by default
+    for rate in (0.0, 0.05, 0.3):
+        env.batch.sim.state[0, 10:13] = [0.0, 0.0, rate]
+        _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+        omega = np.linalg.norm(env.batch.sim.rates[0])  # after the step, as the reward sees it
+        assert info["reward_rate_precision"] == pytest.approx(1.5 * np.exp(-omega / 0.1))

@@ -65,6 +65,7 @@ DEFAULT_REWARD_WEIGHTS = {
     "attitude": 0.1,  # * (1 - cos tilt)
     "heading": 0.1,  # * (1 - cos(yaw - yaw_ref))
     "rate": 0.1,  # * min(|omega|, 5 rad/s)
+    "rate_precision": 0.0,  # bonus * exp(-|omega| / 0.1 rad/s)
     "smoothness": 0.1,  # * mean (a - a_prev)^2
     "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
     "crash": 10.0,  # once, on termination
@@ -73,14 +74,17 @@ DEFAULT_REWARD_WEIGHTS = {
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
 OBSERVATION_FRAMES = ("world", "heading")
-COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy")
+COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy",
+                "rate_precision")
+RATE_PRECISION_SCALE = 0.1  # rad/s
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
                   ceiling, weights, terms, norms, reason):
     """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
-    for "position" and "precision", on |err| + offset; -weight * capped penalty for the others),
+    for "position" and "precision", on |err| + offset, and "rate_precision";
+    -weight * capped penalty for the others),
     |position error| and |body rates| (``norms``) and the termination code
     (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
     n = action.shape[1]
@@ -103,6 +107,7 @@ def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action,
         terms[b, 5] = -weights[5] * min(rate_norm, 5.0)
         terms[b, 6] = -weights[6] * smooth / n
         terms[b, 7] = -weights[7] * min(power[b] / hover_power, 5.0)
+        terms[b, 8] = weights[8] * math.exp(-rate_norm / RATE_PRECISION_SCALE)
         code = 0
         if e > bound or -x[b, 2] > ceiling:
             code = 2
@@ -339,9 +344,10 @@ class EpisodeBatch:
         self.task.advance()
         self.steps += 1
         sim, w = self.sim, self.weights
-        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, self.task.position_error(),
-                      self.task.bonus_offset(), self.task.velocity_ref, self.task.yaw_ref, action, self.prev_action, self.hover_power,
-                      self.task.bound, self.task.ceiling, self._weight_vector, self._terms, self._norms, self._reason)
+        task = self.task
+        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, task.position_error(),
+                      task.bonus_offset(), task.velocity_ref, task.yaw_ref, action, self.prev_action, self.hover_power,
+                      task.bound, task.ceiling, self._weight_vector, self._terms, self._norms, self._reason)
         reason = self._reason.copy()
         terminated = reason > 0
         terms = self._terms.copy()
