@@ -95,7 +95,11 @@ def test_config_round_trip_and_overrides(tmp_path):
     assert config.hyperparams["learning_rate"] == 1e-4
     assert config.hyperparams["policy_kwargs"] == {"net_arch": [32, 32]}
     assert config.env_kwargs["vehicle"] == "hex"
-    assert config.hyperparams["n_envs"] == 64  # from agents/hyperparams/ppo.toml
+    from multirotor_gym.training.config import HYPERPARAMS_DIR, tomllib  # tomli on Python 3.10
+
+    table = tomllib.loads((HYPERPARAMS_DIR / "ppo.toml").read_text())["multirotor_gym/Hover-v0"]
+    assert config.hyperparams["n_envs"] == table["n_envs"]  # not overridden: from the file
+    assert config.env_kwargs["observation_frame"] == table["env_kwargs"]["observation_frame"]  # merged, not replaced
     path = config.save(tmp_path / "config.toml")
     assert TrainConfig.load(path) == config
     assert parse_override("gamma=0.99") == ("gamma", 0.99)
@@ -160,10 +164,10 @@ def test_checkpoints_reload_and_evaluate(tmp_path, capsys):
     assert all(zip_.is_file() and stats.is_file() for _, zip_, stats in found)
     from stable_baselines3 import PPO
 
-    obs = np.random.default_rng(1).normal(size=(4, 26)).astype(np.float32)
     actions = []
     for steps, zip_, _ in found:
         model, _, _ = load_policy(out, which=steps)
+        obs = np.random.default_rng(1).normal(size=(4,) + model.observation_space.shape).astype(np.float32)
         actions.append(model.predict(obs, deterministic=True)[0])
         np.testing.assert_array_equal(actions[-1], PPO.load(zip_, device="cpu").predict(obs, deterministic=True)[0])
     # A checkpoint is taken as the rollout that ends at its step count is complete,
