@@ -8,9 +8,8 @@ is held). Episode: 20 s.
 
 Task block of the observation (3 * ``lookahead``, default 6): the ``lookahead``
 waypoints after the current one, relative to the vehicle, world NED [m] (or the
-heading frame, see `multirotor_gym.envs.core`; the
-last waypoint repeats at the end of the course). The current one is the
-position-error block.
+heading frame, see `multirotor_gym.envs.core`; the last waypoint repeats at the
+end of the course). The current one is the position-error block.
 Reward (ours): the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the current
 waypoint, with the position and precision bonuses on the course left (distance
 to the current waypoint plus the legs after it) rather than on the distance to

@@ -103,7 +103,7 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
     return out
 
 
-def load_policy(run: str | Path, which: str = "best"):
+def load_policy(run: str | Path, which: str | int = "best"):
     """(model, normalize_obs, config) of a saved run; ``which`` is "best" (falls back
     to the final model when no evaluation ran), "final" or the step count of a
     checkpoint (see `checkpoints`). ``normalize_obs`` applies the observation
