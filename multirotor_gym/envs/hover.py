@@ -13,8 +13,9 @@ Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 below holds], with e the position error and P the electrical power from the
 motor model; -10 once on a crash. The precision weight 2 and the rate weight
 0.05 (against 1 and 0.1 in the common defaults) were the better of the settings
-tried with PPO (README, Training); the success term is what took PPO from
-about half to all episodes inside the 0.1 rad/s rate limit.
+tried with PPO (README, Training); with the heading-frame observation the
+success term took PPO from 47 % to 73-100 % success (seeds 0-2), most of the
+gain in episodes that had ended above the 0.1 rad/s rate limit.
 Task block of the observation: empty.
 Success (evaluation): within 0.1 m of the target with body rates below
 0.1 rad/s.
