@@ -348,14 +348,18 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     """Flying the course with the cascaded controller: the position bonus is on the
     course left, so it does not fall when the target moves on to the next waypoint
     (on the distance to the current waypoint it would fall from ~0.7 to ~0.02), and
-    the progress term adds up to 10 per metre of course flown."""
+    the progress term adds up to 10 per metre of course flown, the course measured
+    here from the waypoints and the positions."""
     from agents.controllers import ControllerPolicy
 
     venv = gym.make_vec("multirotor_gym/Waypoint-v0", num_envs=4, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=0)
-    task = venv.unwrapped.batch.task
-    start_left = task._course_left.copy()
-    policy = ControllerPolicy(venv.unwrapped.batch.sim.spec)
+    batch = venv.unwrapped.batch
+    task = batch.task
+    points = task.waypoints.copy()
+    legs = np.linalg.norm(np.diff(points, axis=1), axis=2).sum(axis=1)
+    start_left = np.linalg.norm(points[:, 0] - batch.sim.position, axis=1) + legs
+    policy = ControllerPolicy(batch.sim.spec)
     progress, switches = np.zeros(4), 0
     previous_bonus, previous_current = None, task.current.copy()
     for _ in range(1999):
@@ -368,7 +372,8 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
             assert np.all(info["reward_position"][moved] > previous_bonus[moved] - 0.05)
         previous_bonus, previous_current = info["reward_position"].copy(), task.current.copy()
     assert switches == 16 and np.all(task.current == 4)
-    np.testing.assert_allclose(progress, 10.0 * (start_left - task._course_left), rtol=1e-9)
+    end_left = np.linalg.norm(points[:, -1] - batch.sim.position, axis=1)  # every waypoint reached
+    np.testing.assert_allclose(progress, 10.0 * (start_left - end_left), rtol=1e-9)
     assert np.all(start_left > 11.0)  # 4 legs of 3-5 m, the first from a start within 1 m of its beginning
 
 

@@ -116,7 +116,7 @@ def load_policy(run: str | Path, which: str | int = "best"):
             path = run / "model.zip"
         stats = path.parent / "vecnormalize.pkl"
     else:
-        found = dict((steps, (zip_, pkl)) for steps, zip_, pkl in checkpoints(run))
+        found = {steps: (zip_, pkl) for steps, zip_, pkl in checkpoints(run)}
         if int(which) not in found:
             raise ValueError(f"no checkpoint at {which} steps in {run}; there are {sorted(found)}")
         path, stats = found[int(which)]
