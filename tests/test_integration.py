@@ -35,3 +35,31 @@ def test_default_step_matches_ten_times_finer():
     np.testing.assert_allclose(coarse[6:10], fine[6:10], atol=1e-6)
     np.testing.assert_allclose(coarse[10:13], fine[10:13], atol=1e-6)
     np.testing.assert_allclose(coarse[13:], fine[13:], atol=1e-4)
+
+
+_ROLLOUT = """
+import hashlib, numpy as np, gymnasium as gym, multirotor_gym
+env = gym.make_vec("multirotor_gym/Hover-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                   observation_frame="heading")
+obs, _ = env.reset(seed=5)
+rng = np.random.default_rng(0)
+digest = hashlib.sha256()
+for _ in range(100):
+    obs, reward, *_ = env.step(rng.uniform(-1, 1, (4, 4)))
+    digest.update(env.unwrapped.batch.sim.state.tobytes() + obs.tobytes() + reward.tobytes())
+print(digest.hexdigest())
+"""
+
+
+def test_first_compile_and_cached_kernels_repeat_a_rollout_bit_for_bit(tmp_path):
+    """A run repeats bit for bit whether numba compiles the kernels in the process
+    (a fresh install's first run) or loads them from its cache (every later run)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba_cache")}
+    runs = [subprocess.run([sys.executable, "-c", _ROLLOUT], env=env, capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    assert any((tmp_path / "numba_cache").rglob("*.nbc")), "the first run wrote no cache: nothing was compared"
+    assert runs[0].stdout.strip() == runs[1].stdout.strip()

@@ -41,8 +41,11 @@ from multirotor_gym.physics.params import (
 )
 
 # Fast-math without the no-NaN/no-inf assumptions: a diverging state must still
-# come back as NaN/inf so that callers can detect it.
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# come back as NaN/inf so that callers can detect it. Without "reassoc" too: with
+# it, the code compiled in a process and the same code loaded from numba's cache
+# round differently (1e-13 after one step), so a run's first (compiling) repeat
+# would not repeat it bit for bit. Leaving it out cost no measurable speed.
+_FASTMATH = {"nsz", "arcp", "contract", "afn"}
 _JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath=_FASTMATH)
 
 # Coefficient indices as plain module constants (numba freezes globals).
