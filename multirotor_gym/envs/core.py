@@ -160,6 +160,57 @@ def _turn_by_yaw(vectors, heading):
     return out
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _put(row, j, x, y, z, c, s, turn):
+    """Write the vector (x, y, z) at row[j:j+3], turned by minus the yaw (c, s) if ``turn``."""
+    if turn:
+        row[j], row[j + 1] = c * x + s * y, c * y - s * x
+    else:
+        row[j], row[j + 1] = x, y
+    row[j + 2] = z
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _observation(err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low, high,
+                 out):
+    """Per env: the observation of the module table into ``out`` (B, D) float32, in
+    the heading frame if ``turn`` (then with the heading error appended); ``noise``
+    (B, D) is added when given (shape (0, 0) for none); non-finite entries become 0,
+    then every entry is clipped to [low, high]."""
+    n = prev_action.shape[1]
+    k = extra.shape[1]
+    row = np.empty(out.shape[1])
+    for b in range(x.shape[0]):
+        c, s = heading[b, 0], heading[b, 1]
+        _put(row, 0, err[b, 0], err[b, 1], err[b, 2], c, s, turn)
+        _put(row, 3, v_world[b, 0], v_world[b, 1], v_world[b, 2], c, s, turn)
+        # Columns of the rotation matrix are the body axes in world coordinates;
+        # turning them gives the rotation body -> heading frame (the tilt alone).
+        for col in range(3):
+            if turn:
+                row[6 + col] = c * rot[b, 0, col] + s * rot[b, 1, col]
+                row[9 + col] = c * rot[b, 1, col] - s * rot[b, 0, col]
+            else:
+                row[6 + col] = rot[b, 0, col]
+                row[9 + col] = rot[b, 1, col]
+            row[12 + col] = rot[b, 2, col]
+        row[15], row[16], row[17] = x[b, 10], x[b, 11], x[b, 12]
+        for i in range(n):
+            row[18 + i] = x[b, 13 + i] / hover_speed - 1.0
+            row[18 + n + i] = prev_action[b, i]
+        for i in range(k):
+            row[18 + 2 * n + i] = extra[b, i]
+        if turn:
+            c_ref, s_ref = math.cos(yaw_ref[b]), math.sin(yaw_ref[b])
+            row[18 + 2 * n + k] = s * c_ref - c * s_ref
+            row[19 + 2 * n + k] = c * c_ref + s * s_ref
+        for j in range(row.shape[0]):
+            value = row[j] + noise[b, j] if noise.shape[0] else row[j]
+            if not math.isfinite(value):  # a diverged env: keep the observation inside the space
+                value = 0.0
+            out[b, j] = min(max(value, low[j]), high[j])
+
+
 class Task:
     """Base class of a batched task. Subclasses set `extra_obs_dim` and implement
     `sample_episode` and (optionally) `advance`, `extra_obs`, `reward_terms`."""
@@ -300,6 +351,7 @@ class EpisodeBatch:
                                         np.full(3, MAX_RATE), np.full(n, max(4.0, omega_max)), np.full(n, 1.0),
                                         hi_x, np.full(heading, 1.0)])
         self.obs_dim = self.obs_low.size
+        self._no_noise = np.zeros((0, 0))
 
     def _hover_power(self) -> float:
         from multirotor_gym.physics.motor import electrical_power
@@ -373,29 +425,14 @@ class EpisodeBatch:
     # -- observation and info ------------------------------------------------------
     def observation(self) -> np.ndarray:
         sim, task = self.sim, self.task
-        # Columns of the rotation matrix are the body axes in world coordinates.
-        attitude = task.to_observation_frame(sim.rotation.transpose(0, 2, 1)).transpose(0, 2, 1)
-        blocks = [
-            task.to_observation_frame(task.position_error()),
-            task.to_observation_frame(sim.velocity_world),
-            attitude.reshape(-1, 9),
-            sim.rates,
-            sim.rotor_speed / sim.hover_speed - 1.0,
-            self.prev_action,
-            task.extra_obs(),
-        ]
-        if task.observation_frame == "heading":
-            cos, sin = sim.heading[:, 0], sim.heading[:, 1]
-            cos_ref, sin_ref = np.cos(task.yaw_ref), np.sin(task.yaw_ref)
-            blocks.append(np.stack([sin * cos_ref - cos * sin_ref, cos * cos_ref + sin * sin_ref], axis=1))
-        obs = np.concatenate(blocks, axis=1)
+        noise = self._no_noise
         if self.obs_noise > 0:
-            obs += self.obs_noise * sim.random.standard_normal((sim.num_envs, obs.shape[1]))
-        if not np.isfinite(obs).all():  # a diverged env: keep the observation inside the space
-            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-        np.maximum(obs, self.obs_low, out=obs)
-        np.minimum(obs, self.obs_high, out=obs)
-        return obs.astype(np.float32)
+            noise = self.obs_noise * sim.random.standard_normal((sim.num_envs, self.obs_dim))
+        out = np.empty((sim.num_envs, self.obs_dim), dtype=np.float32)
+        _observation(task.position_error(), sim.velocity_world, sim.rotation, sim.state, sim.heading, task.yaw_ref,
+                     sim.hover_speed, self.prev_action, np.ascontiguousarray(task.extra_obs(), dtype=np.float64),
+                     task.observation_frame == "heading", noise, self.obs_low, self.obs_high, out)
+        return out
 
     def info(self, reason: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Per-env arrays: reward components, errors, airspeed, electrical quantities,
