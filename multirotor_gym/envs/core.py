@@ -76,17 +76,20 @@ PRECISION_SCALE = 0.1  # m
 OBSERVATION_FRAMES = ("world", "heading")
 COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy",
                 "rate_precision")
+#: Reward components the step kernel computes, in its column order.
+STEP_TERMS = COMMON_TERMS + ("alive", "crash")
+_STEP_KEYS = tuple(f"reward_{name}" for name in STEP_TERMS)
 RATE_PRECISION_SCALE = 0.1  # rad/s
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
-                  ceiling, weights, terms, norms, reason):
-    """Per env: the weighted shaped reward components of COMMON_TERMS (+weight * bonus
-    for "position" and "precision", on |err| + offset, and "rate_precision";
-    -weight * capped penalty for the others),
-    |position error| and |body rates| (``norms``) and the termination code
-    (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
+                  ceiling, weights, terms, norms, reason, reward):
+    """Per env: the weighted reward components of STEP_TERMS (+weight * bonus for
+    "position" and "precision", on |err| + offset, "rate_precision" and "alive";
+    -weight * capped penalty for the other shaping terms; -weight once for "crash"),
+    their sum (``reward``), |position error| and |body rates| (``norms``) and the
+    termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
     n = action.shape[1]
     for b in range(x.shape[0]):
         e = math.sqrt(err[b, 0] ** 2 + err[b, 1] ** 2 + err[b, 2] ** 2)
@@ -122,7 +125,14 @@ def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action,
         if not finite or speed > MAX_SPEED or rate > MAX_RATE:
             code = 3
             for k in range(terms.shape[1]):
-                terms[b, k] = 0.0  # no meaningful shaping on a diverged state
+                terms[b, k] = 0.0  # no meaningful shaping (nor alive bonus) on a diverged state
+        else:
+            terms[b, 9] = weights[9]
+        terms[b, 10] = -weights[10] if code > 0 else 0.0
+        total = 0.0
+        for k in range(terms.shape[1]):
+            total += terms[b, k]
+        reward[b] = total
         reason[b] = code
 
 
@@ -332,14 +342,16 @@ class EpisodeBatch:
         self.prev_action = np.zeros((B, n))
         self.steps = np.zeros(B, dtype=np.int64)
         self.hover_power = self._hover_power()
-        self._terms = np.zeros((B, len(COMMON_TERMS)))
-        self._weight_vector = np.array([weights[k] for k in COMMON_TERMS])
+        self._terms = np.zeros((B, len(STEP_TERMS)))
+        self._reward = np.zeros(B)
+        self._weight_vector = np.array([weights[k] for k in STEP_TERMS])
         self._volt_mid = np.zeros((B, 1))
         self._volt_half = np.zeros((B, 1))
-        self._info_out = np.zeros((B, 6))
+        self._nu0 = spec.nu0
         self._reason = np.zeros(B, dtype=np.int64)
         self._norms = np.zeros((B, 2))
-        self.components: dict[str, np.ndarray] = {}
+        self._step_terms = np.zeros((B, len(STEP_TERMS)))
+        self._task_components: dict[str, np.ndarray] = {}
         omega_max = spec.voltage_max / spec.k_v / self.sim.hover_speed  # no-load speed at V_max, normalised
         lo_x, hi_x = self.task.extra_obs_bounds()
         b = 2 * self.task.bound
@@ -395,29 +407,28 @@ class EpisodeBatch:
         self.sim.step(self._volt_mid + action * self._volt_half)
         self.task.advance()
         self.steps += 1
-        sim, w = self.sim, self.weights
-        task = self.task
+        sim, w, task = self.sim, self.weights, self.task
         _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, task.position_error(),
                       task.bonus_offset(), task.velocity_ref, task.yaw_ref, action, self.prev_action, self.hover_power,
-                      task.bound, task.ceiling, self._weight_vector, self._terms, self._norms, self._reason)
+                      task.bound, task.ceiling, self._weight_vector, self._terms, self._norms, self._reason,
+                      self._reward)
         reason = self._reason.copy()
         terminated = reason > 0
-        terms = self._terms.copy()
-        running = (reason != 3).astype(np.float64)  # a diverged env gets only the crash penalty
-        reward = terms.sum(axis=1) + w["alive"] * running - w["crash"] * terminated
-        components = {name: terms[:, k] for k, name in enumerate(COMMON_TERMS)}
-        for name, value in self.task.reward_terms().items():
-            components[name] = -w[name] * running * np.nan_to_num(value)
-            reward += components[name]
-        if w["success"]:
-            # Ours: a bonus aligned with the evaluation criterion, so that the last
-            # centimetres and the last 0.1 rad/s are worth something to the policy.
-            held = self.task.success(self._norms[:, 0], self._norms[:, 1])
-            components["success"] = w["success"] * running * held
-            reward += components["success"]
-        components["alive"] = w["alive"] * running
-        components["crash"] = -w["crash"] * terminated
-        self.components = components
+        reward = self._reward.copy()
+        self._step_terms = self._terms.copy()
+        extra = {}
+        task_terms = task.reward_terms()
+        if task_terms or w["success"]:
+            running = reason != 3  # a diverged env gets only the crash penalty
+            for name, value in task_terms.items():
+                extra[name] = -w[name] * running * np.nan_to_num(value)
+            if w["success"]:
+                # Ours: a bonus aligned with the evaluation criterion, so that the last
+                # centimetres and the last 0.1 rad/s are worth something to the policy.
+                extra["success"] = w["success"] * running * task.success(self._norms[:, 0], self._norms[:, 1])
+            for value in extra.values():
+                reward += value
+        self._task_components = extra
         self.prev_action[:] = action
         truncated = (self.steps >= self.max_steps) & ~terminated
         return reward, terminated, truncated, reason
@@ -438,11 +449,11 @@ class EpisodeBatch:
         """Per-env arrays: reward components, errors, airspeed, electrical quantities,
         validity flags of the model and the termination reason."""
         sim = self.sim
-        out = self._info_out
-        _info_terms(sim.state, sim.air_velocity, self.task.position_error(), sim.spec.nu0, sim.spec.rotor_radius, out)
+        out = np.empty((sim.num_envs, 6))  # fresh: the info's arrays are views of it
+        _info_terms(sim.state, sim.air_velocity, self.task.position_error(), self._nu0, sim.spec.rotor_radius, out)
         info = {
-            "position_error": out[:, 0].copy(),
-            "airspeed": out[:, 1].copy(),
+            "position_error": out[:, 0],
+            "airspeed": out[:, 1],
             "voltage": sim.voltage.copy(),
             "current": sim.current.copy(),
             "power": sim.power.copy(),
@@ -451,7 +462,10 @@ class EpisodeBatch:
             "advance_ratio_exceeded": out[:, 3] > 0,
             "rotor_stopped": out[:, 4] > 0,
         }
-        for key, value in self.components.items():
+        terms = self._step_terms
+        for k, key in enumerate(_STEP_KEYS):
+            info[key] = terms[:, k]
+        for key, value in self._task_components.items():
             info[f"reward_{key}"] = value
         info["termination"] = _REASON_NAMES[self._reason if reason is None else reason]
         return info
