@@ -5,8 +5,9 @@ observations, `step` returns a list of per-env info dicts, and an episode's last
 observation travels in ``info["terminal_observation"]`` (with
 ``info["TimeLimit.truncated"]`` telling truncation from termination). Both
 match the native env's same-step autoreset, so no extra simulation is needed.
-``info["is_success"]`` at episode end is the task's success flag (what SB3's
-`EvalCallback` and `Monitor` report).
+``info["is_success"]`` at episode end is the episode's success as
+`multirotor_gym.training.evaluate` defines it (what SB3's `EvalCallback` and
+`Monitor` report).
 """
 
 from __future__ import annotations
@@ -60,7 +61,7 @@ class SB3VecEnv(VecEnv):
                 infos[i] = {
                     "terminal_observation": final_obs[i],
                     "TimeLimit.truncated": bool(truncated[i] and not terminated[i]),
-                    "is_success": bool(final_info["success"][i]),
+                    "is_success": bool(final_info["is_success"][i]),
                     "termination": final_info["termination"][i],
                 }
         return obs, reward.astype(np.float32), done, infos

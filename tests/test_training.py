@@ -87,6 +87,61 @@ def test_summary_aggregates():
         summarise([])
 
 
+def test_env_is_success_is_the_evaluation_success():
+    """The env's ``is_success`` at an episode's end (what SB3's evaluation logs) is
+    the success `episode_metrics` computes from the per-step flags, over episodes
+    that succeed, fail and crash."""
+    import gymnasium as gym
+
+    from agents.controllers import ControllerPolicy
+    from multirotor_gym import get_vehicle
+    from multirotor_gym.training.evaluate import SUCCESS_WINDOW
+
+    n = 16
+    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                        episode_seconds=4.0)
+    controller = ControllerPolicy(get_vehicle("quad_x"))
+    obs, _ = venv.reset(seed=3)
+    flags, reported, terminated = [[] for _ in range(n)], [None] * n, [False] * n
+    while any(r is None for r in reported):
+        action = controller(obs, venv)
+        action[:3] = -1.0  # motors off: these episodes crash
+        obs, _, term, trunc, info = venv.step(action)
+        final = info.get("final_info", info)
+        for i in range(n):
+            if reported[i] is None:
+                flags[i].append(bool(final["success"][i]))
+                if term[i] or trunc[i]:
+                    reported[i], terminated[i] = bool(final["is_success"][i]), bool(term[i])
+    expected = [episode_metrics(record(f, np.zeros(len(f)), terminated=t), SUCCESS_WINDOW["Hover"])["success"] == 1.0
+                for f, t in zip(flags, terminated)]
+    assert reported == expected
+    assert sum(expected) >= 1 and sum(terminated) == 3 and sum(not e for e in expected) > 3, "not all kinds of episode"
+
+
+def test_best_model_is_the_most_successful_evaluation(tmp_path):
+    """The kept model is the evaluation with the highest success rate, ties broken
+    by the higher mean reward, not SB3's highest mean reward alone."""
+    from types import SimpleNamespace
+
+    from multirotor_gym.training.train import _SaveBest
+
+    saved = []
+    callback = _SaveBest(tmp_path / "best", normalize=False)
+    callback.model = SimpleNamespace(save=lambda path: saved.append(evaluation.evaluations_timesteps[-1]))
+    evaluation = SimpleNamespace(evaluations_timesteps=[], evaluations_successes=[], last_mean_reward=0.0)
+    callback.parent = evaluation
+    # (step, successes, mean reward): 200 has the best reward but fails more often than 300;
+    # 400 ties 300 on success with a higher reward; 500 is worse on both.
+    for step, successes, reward in [(100, [0, 0], 5.0), (200, [1, 0], 9.0), (300, [1, 1], 1.0), (400, [1, 1], 2.0),
+                                    (500, [0, 1], 8.0)]:
+        evaluation.evaluations_timesteps.append(step)
+        evaluation.evaluations_successes.append(successes)
+        evaluation.last_mean_reward = reward
+        callback._on_step()
+    assert saved == [100, 200, 300, 400]
+
+
 def test_config_round_trip_and_overrides(tmp_path):
     config = TrainConfig.build("ppo", "multirotor_gym/Hover-v0",
                                ["learning_rate=1e-4", "policy_kwargs={net_arch=[32, 32]}", 'env_kwargs.vehicle="hex"'],

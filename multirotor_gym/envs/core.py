@@ -231,6 +231,9 @@ class Task:
     #: Flight volume: |position error| above this ends the episode [m].
     bound = 20.0
     ceiling = 100.0  # m altitude
+    #: An episode succeeds when it does not crash and `success` holds at every step
+    #: of its final window of this many seconds (0: at the final step).
+    success_window = 2.0
     episode_seconds = math.inf  # set by EpisodeBatch
     observation_frame = "world"  # set by EpisodeBatch
     reward_weights: dict[str, float] = {}
@@ -341,6 +344,8 @@ class EpisodeBatch:
         self.num_rotors = n
         self.prev_action = np.zeros((B, n))
         self.steps = np.zeros(B, dtype=np.int64)
+        self._held = np.zeros(B, dtype=np.int64)  # consecutive steps the success flag has held
+        self.window_steps = max(1, int(round(self.task.success_window / self.sim.control_dt)))
         self.hover_power = self._hover_power()
         self._terms = np.zeros((B, len(STEP_TERMS)))
         self._reward = np.zeros(B)
@@ -379,6 +384,7 @@ class EpisodeBatch:
         self.sim.reset_envs(index, states)
         self.prev_action[index] = 0.0
         self.steps[index] = 0
+        self._held[index] = 0
         self._reason[index] = 0
         vmin, vmax = self.sim.voltage_limits()  # per env: battery randomization moves V_max
         self._volt_mid[index] = (0.5 * (vmin + vmax))[index, None]
@@ -416,6 +422,8 @@ class EpisodeBatch:
         terminated = reason > 0
         reward = self._reward.copy()
         self._step_terms = self._terms.copy()
+        flag = task.success(self._norms[:, 0], self._norms[:, 1])
+        self._held = np.where(flag & ~terminated, self._held + 1, 0)
         extra = {}
         task_terms = task.reward_terms()
         if task_terms or w["success"]:
@@ -425,7 +433,7 @@ class EpisodeBatch:
             if w["success"]:
                 # Ours: a bonus aligned with the evaluation criterion, so that the last
                 # centimetres and the last 0.1 rad/s are worth something to the policy.
-                extra["success"] = w["success"] * running * task.success(self._norms[:, 0], self._norms[:, 1])
+                extra["success"] = w["success"] * running * flag
             for value in extra.values():
                 reward += value
         self._task_components = extra
@@ -447,7 +455,9 @@ class EpisodeBatch:
 
     def info(self, reason: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Per-env arrays: reward components, errors, airspeed, electrical quantities,
-        validity flags of the model and the termination reason."""
+        validity flags of the model, the termination reason, ``success`` (the task's
+        condition holds now) and ``is_success`` (it has held, without a crash, for the
+        task's whole `Task.success_window`: at an episode's end, whether it succeeded)."""
         sim = self.sim
         out = np.empty((sim.num_envs, 6))  # fresh: the info's arrays are views of it
         _info_terms(sim.state, sim.air_velocity, self.task.position_error(), self._nu0, sim.spec.rotor_radius, out)
@@ -458,6 +468,7 @@ class EpisodeBatch:
             "current": sim.current.copy(),
             "power": sim.power.copy(),
             "success": self.task.success(out[:, 0], out[:, 5]),
+            "is_success": self._held >= self.window_steps,
             "vortex_ring_risk": out[:, 2] > 0,
             "advance_ratio_exceeded": out[:, 3] > 0,
             "rotor_stopped": out[:, 4] > 0,

@@ -54,6 +54,7 @@ def trim_table(spec, model):
 class ForwardFlightTask(Task):
     name = "ForwardFlight"
     default_episode_seconds = 20.0
+    success_window = 1.0
     extra_obs_dim = 7
     reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
 

@@ -33,6 +33,7 @@ from multirotor_gym.envs.vector import MultirotorVectorEnv
 class WaypointTask(Task):
     name = "Waypoint"
     default_episode_seconds = 20.0
+    success_window = 0.0
     # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
     # of the course flown; the velocity penalty is light because moving is the task.
     reward_weights = {"waypoint": -10.0, "progress": -10.0, "velocity": 0.02}

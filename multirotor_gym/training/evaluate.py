@@ -2,7 +2,8 @@
 
 Episode success (task-specific, on the per-step ``info["success"]`` flag of the
 task and ``terminated``): the episode must not crash, and the flag must hold at
-every step of the final window of `SUCCESS_WINDOW` seconds:
+every step of the final window of the task's `Task.success_window` seconds (the
+env reports the same as ``info["is_success"]`` at an episode's end):
 
 * Hover: within 0.1 m of the target with body rates below 0.1 rad/s for the
   last 2 s;
@@ -25,7 +26,15 @@ from typing import Callable
 
 import numpy as np
 
-SUCCESS_WINDOW = {"Hover": 2.0, "WindHover": 2.0, "Waypoint": 0.0, "Trajectory": 2.0, "ForwardFlight": 1.0}
+from multirotor_gym.envs.forward_flight import ForwardFlightTask
+from multirotor_gym.envs.hover import HoverTask
+from multirotor_gym.envs.trajectory import TrajectoryTask
+from multirotor_gym.envs.waypoint import WaypointTask
+from multirotor_gym.envs.wind_hover import WindHoverTask
+
+#: Task name -> success window [s] (0: the flag at the final step).
+SUCCESS_WINDOW = {task.name: task.success_window
+                  for task in (HoverTask, WindHoverTask, WaypointTask, TrajectoryTask, ForwardFlightTask)}
 
 
 @dataclass(frozen=True)
