@@ -1,7 +1,8 @@
 """Train an SB3 agent on a multirotor_gym task with the native vector env.
 
 Writes into the output folder: ``config.toml`` (the exact configuration),
-``model.zip`` (final), ``best/best_model.zip`` (best periodic evaluation),
+``model.zip`` (final), ``best/best_model.zip`` (the periodic evaluation with the
+highest success rate, ties to the higher mean reward),
 ``vecnormalize.pkl`` (observation/reward statistics, when normalising),
 ``checkpoints/``, ``tb/`` (TensorBoard) and ``evaluations.npz``.
 """
@@ -16,18 +17,29 @@ import numpy as np
 from multirotor_gym.training.config import TrainConfig, algorithm_class
 
 
-def _SaveNormalizationOnBest(path: Path):
-    """Callback for EvalCallback: save the observation statistics in use when a new
-    best model is saved, so that the best model is evaluated with its own."""
+def _SaveBest(folder: Path, normalize: bool):
+    """Callback run by `EvalCallback` after each evaluation: keep the model with the
+    highest success rate (ties: the higher mean reward) in ``folder`` with the
+    observation statistics it was evaluated with. SB3's own choice, the highest
+    mean reward, can prefer a policy that fails the task's success criterion."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class SaveNormalization(BaseCallback):
+    class SaveBest(BaseCallback):
+        best = (-np.inf, -np.inf)
+
         def _on_step(self) -> bool:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self.model.get_vec_normalize_env().save(str(path))
+            evaluation = self.parent
+            successes = evaluation.evaluations_successes
+            rate = float(np.mean(successes[-1])) if len(successes) == len(evaluation.evaluations_timesteps) else 0.0
+            if (rate, evaluation.last_mean_reward) > self.best:
+                self.best = (rate, evaluation.last_mean_reward)
+                folder.mkdir(parents=True, exist_ok=True)
+                self.model.save(folder / "best_model")
+                if normalize:
+                    self.model.get_vec_normalize_env().save(str(folder / "vecnormalize.pkl"))
             return True
 
-    return SaveNormalization()
+    return SaveBest()
 
 
 def make_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None):
@@ -68,7 +80,9 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
     normalize = bool(hp.get("normalize", True))
 
     env = make_vec_env(config, config.seed)
-    eval_env = make_vec_env(config, config.seed + 10_000, n_envs=min(16, int(hp.get("eval_episodes", 16))))
+    eval_episodes = int(hp.get("eval_episodes", 16))
+    # One episode per eval env (up to 64 envs): an evaluation is then one episode long.
+    eval_env = make_vec_env(config, config.seed + 10_000, n_envs=min(64, eval_episodes))
     if normalize:
         gamma = float(hp.get("gamma", 0.99))
         env = VecNormalize(env, gamma=gamma)
@@ -83,11 +97,9 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0) -> P
     n = config.n_envs
     eval_freq = max(1, int(hp.get("eval_freq", 200_000)) // n)
     checkpoint_freq = max(1, int(hp.get("checkpoint_freq", 1_000_000)) // n)
-    on_best = _SaveNormalizationOnBest(out / "best" / "vecnormalize.pkl") if normalize else None
     callbacks = CallbackList([
-        EvalCallback(eval_env, n_eval_episodes=int(hp.get("eval_episodes", 16)), eval_freq=eval_freq,
-                     best_model_save_path=str(out / "best"), log_path=str(out), deterministic=True, verbose=verbose,
-                     callback_on_new_best=on_best),
+        EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq, log_path=str(out),
+                     deterministic=True, verbose=verbose, callback_after_eval=_SaveBest(out / "best", normalize)),
         CheckpointCallback(save_freq=checkpoint_freq, save_path=str(out / "checkpoints"),
                            save_vecnormalize=normalize, verbose=verbose),
     ])
