@@ -154,6 +154,8 @@ BAD_KWARGS = [
     (dict(render_mode="window"), ValueError, "render_mode must be one of"),
     (dict(tilt_max_deg=120), ValueError, "tilt_max_deg must be in"),
     (dict(flavour=1), TypeError, "unknown option"),
+    (dict(yaw_target="north"), ValueError, "yaw_target must be 'start' or a heading"),
+    (dict(yaw_target=4.0), ValueError, "yaw_target must be 'start' or a heading"),
 ]
 
 
@@ -161,6 +163,23 @@ BAD_KWARGS = [
 def test_bad_parameters_raise_clear_errors(kwargs, error, message):
     with pytest.raises(error, match=message):
         make("multirotor_gym/Hover-v0", **kwargs)
+
+
+@pytest.mark.parametrize("yaw_target", ["start", 1.2, 0.0])
+def test_hover_yaw_target(yaw_target):
+    """Hover's heading reference: the start heading of each episode, or a fixed world heading."""
+    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=8, vectorization_mode="vector_entry_point",
+                        yaw_target=yaw_target)
+    venv.reset(seed=4)
+    batch = venv.unwrapped.batch
+    rot = batch.sim.rotation
+    start_yaw = np.arctan2(rot[:, 1, 0], rot[:, 0, 0])  # from the rotation matrix, not the quaternion
+    assert np.ptp(start_yaw) > 1.0  # random start headings
+    expected = start_yaw if yaw_target == "start" else np.full(8, yaw_target)
+    np.testing.assert_allclose(batch.task.yaw_ref, expected, atol=1e-12)
+    _, _, _, _, info = venv.step(np.zeros((8, 4)))
+    if yaw_target == "start":  # no heading penalty near the start heading (rates up to 1 rad/s for 0.01 s)
+        np.testing.assert_array_less(-info["reward_heading"], 1e-4)  # 0.1 at 90 deg
 
 
 def test_step_before_reset_raises():
@@ -195,7 +214,7 @@ def test_info_contents():
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
     for key in ("position_error", "airspeed", "voltage", "current", "power", "termination", "vortex_ring_risk",
-                "rotor_stopped", "reward_position", "reward_energy", "reward_airspeed", "success"):
+                "rotor_stopped", "reward_position", "reward_energy", "reward_airspeed", "success", "is_success"):
         assert key in info, key
     assert info["voltage"].shape == (4,)
     np.testing.assert_allclose(info["power"], (info["voltage"] * info["current"]).sum())
