@@ -4,7 +4,9 @@ Episode start: the target sits at 10 m altitude; the vehicle starts within
 ``start_radius`` (2 m) of it with tilt up to ``tilt_max_deg`` (45 deg) about a
 random horizontal axis, random heading, body rates up to ``rate_max`` (1 rad/s)
 per axis, velocity up to ``speed_max`` (1 m/s) per axis and rotor speeds within
-+-20 % of hover. Episode: 10 s at 100 Hz (1000 steps).
++-20 % of hover. Episode: 10 s at 100 Hz (1000 steps). Heading reference
+(``yaw_target``): a world heading in rad (0, north, by default) or "start", the
+episode's start heading (hold the heading rather than turn to one).
 
 Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 ``reward_weights=``): 1 (alive) + exp(-|e| / 1 m) + 2 exp(-|e| / 0.1 m)
@@ -38,8 +40,11 @@ class HoverTask(Task):
     reward_weights = {"precision": 2.0, "rate": 0.05}
 
     def __init__(self, sim, start_radius: float = 2.0, tilt_max_deg: float = 45.0, rate_max: float = 1.0,
-                 speed_max: float = 1.0, **options) -> None:
+                 speed_max: float = 1.0, yaw_target: float | str = 0.0, **options) -> None:
         super().__init__(sim, **options)
+        if not (yaw_target == "start" or (isinstance(yaw_target, (int, float)) and abs(yaw_target) <= np.pi)):
+            raise ValueError(f"yaw_target must be 'start' or a heading in [-pi, pi] rad, got {yaw_target!r}")
+        self.yaw_target = yaw_target
         for key, value, hi in (("start_radius", start_radius, 10.0), ("tilt_max_deg", tilt_max_deg, 90.0),
                                ("rate_max", rate_max, 10.0), ("speed_max", speed_max, 10.0)):
             if not (isinstance(value, (int, float)) and 0.0 <= value <= hi):
@@ -51,9 +56,14 @@ class HoverTask(Task):
 
     def sample_episode(self, index, rng):
         self.target[index] = [0.0, 0.0, -HOVER_ALTITUDE]
-        self.yaw_ref[index] = 0.0
-        return initial_state_near_hover(self.sim, rng, self.target[index], self.start_radius, self.tilt_max,
-                                        self.rate_max, self.speed_max, 0.2)
+        states = initial_state_near_hover(self.sim, rng, self.target[index], self.start_radius, self.tilt_max,
+                                          self.rate_max, self.speed_max, 0.2)
+        if self.yaw_target == "start":
+            w, x, y, z = states[:, 6:10].T
+            self.yaw_ref[index] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        else:
+            self.yaw_ref[index] = self.yaw_target
+        return states
 
     def success(self, error, rate):
         return (error < 0.1) & (rate < 0.1)
