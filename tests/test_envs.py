@@ -156,6 +156,9 @@ BAD_KWARGS = [
     (dict(flavour=1), TypeError, "unknown option"),
     (dict(yaw_target="north"), ValueError, "yaw_target must be 'start' or a heading"),
     (dict(yaw_target=4.0), ValueError, "yaw_target must be 'start' or a heading"),
+    (dict(error_integral=0.0), ValueError, "error_integral must be None"),
+    (dict(error_integral=float("nan")), ValueError, "error_integral must be None"),
+    (dict(error_integral="1"), ValueError, "error_integral must be None"),
 ]
 
 
@@ -327,6 +330,33 @@ def test_heading_frame_observation_is_the_world_one_turned_by_the_yaw(env_id):
         action = rng.uniform(-0.3, 0.3, n).astype(np.float32)
         ow = world.step(action)[0]
         oh = heading.step(action)[0]
+
+
+def test_error_integral_observation():
+    """The appended entries follow I <- a I + (1 - a) tau e (a = exp(-dt / tau)) on the
+    position error measured here from target and position, start at zero, restart
+    at zero on reset, and are turned by the yaw in the heading frame."""
+    tau = 0.5
+    world = make("multirotor_gym/Hover-v0", error_integral=tau).unwrapped
+    heading = make("multirotor_gym/Hover-v0", error_integral=tau, observation_frame="heading").unwrapped
+    assert world.observation_space.shape[0] == make("multirotor_gym/Hover-v0").observation_space.shape[0] + 3
+    rng = np.random.default_rng(2)
+    for episode in range(2):
+        ow, _ = world.reset(seed=episode)
+        oh, _ = heading.reset(seed=episode)
+        assert np.all(ow[-3:] == 0) and np.all(oh[-5:-2] == 0)
+        a = np.exp(-world.batch.sim.control_dt / tau)
+        integral = np.zeros(3)
+        for _ in range(150):
+            action = rng.uniform(-0.2, 0.2, 4).astype(np.float32)
+            ow = world.step(action)[0]
+            oh = heading.step(action)[0]
+            error = world.batch.task.target[0] - world.state[0:3]
+            integral = a * integral + (1 - a) * tau * error
+            np.testing.assert_allclose(ow[-3:], integral, rtol=1e-5, atol=1e-7)
+            R = ow[6:15].reshape(3, 3).astype(np.float64)
+            np.testing.assert_allclose(oh[-5:-2], _rz(-np.arctan2(R[1, 0], R[0, 0])) @ ow[-3:], atol=1e-5)
+        assert np.abs(integral).max() > 0.01  # the test saw a non-trivial integral
 
 
 def test_heading_frame_makes_hover_yaw_invariant():

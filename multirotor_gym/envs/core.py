@@ -19,8 +19,17 @@ body rates            3       p, q, r [rad/s], clipped to +-50
 rotor speeds          N       Omega_i / Omega_hover - 1 (0 at hover), in [-1, 4]
 previous action       N       last action in [-1, 1]
 task block            k       see each task (waypoints, reference preview, ...)
+error integral        3       leaky integral of the position error [m s]; with
+                              ``error_integral`` only
 heading error         2       sin, cos of (yaw - yaw_ref); heading frame only
 ====================  ======  ==================================================
+
+``error_integral=tau`` (ours; seconds, off by default) appends the position
+error's leaky integral I, updated after every control step of length dt with the
+new error e as I <- a I + (1 - a) tau e, a = exp(-dt / tau), and zero at an
+episode's start: a constant error e gives I -> tau e. A memoryless policy can
+only hold an offset-free hover if its trim is exact; with I it can act like the
+integral term of a PID controller (steady wind, a trim that drifts in training).
 
 ``observation_frame="heading"`` (ours) expresses every world vector of the
 observation (position error, velocity and the task block's vectors) in the
@@ -313,7 +322,7 @@ class EpisodeBatch:
                wind=None, control_hz: float = 100.0, physics_hz: float = 500.0,
                episode_seconds: float | None = None, randomize=None, obs_noise: float = 0.0,
                observation_frame: str = "world", reward_weights: dict[str, float] | None = None,
-               **task_options: Any) -> None:
+               error_integral: float | None = None, **task_options: Any) -> None:
         from multirotor_gym.wind import make_wind
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
@@ -330,6 +339,10 @@ class EpisodeBatch:
         if not (isinstance(obs_noise, (int, float)) and math.isfinite(obs_noise) and obs_noise >= 0):
             raise ValueError(f"obs_noise must be a number >= 0 (std of Gaussian noise), got {obs_noise!r}")
         self.obs_noise = float(obs_noise)
+        if error_integral is not None and not (isinstance(error_integral, (int, float))
+                                               and math.isfinite(error_integral) and error_integral > 0):
+            raise ValueError(f"error_integral must be None (off) or a time constant > 0 s, got {error_integral!r}")
+        self.error_integral = None if error_integral is None else float(error_integral)
         weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
         for key, value in (reward_weights or {}).items():
             if key not in weights:
@@ -345,6 +358,7 @@ class EpisodeBatch:
         self.prev_action = np.zeros((B, n))
         self.steps = np.zeros(B, dtype=np.int64)
         self._held = np.zeros(B, dtype=np.int64)  # consecutive steps the success flag has held
+        self.integral = np.zeros((B, 3))  # leaky integral of the position error (world NED) [m s]
         self.window_steps = max(1, int(round(self.task.success_window / self.sim.control_dt)))
         self.hover_power = self._hover_power()
         self._terms = np.zeros((B, len(STEP_TERMS)))
@@ -361,12 +375,13 @@ class EpisodeBatch:
         lo_x, hi_x = self.task.extra_obs_bounds()
         b = 2 * self.task.bound
         heading = 2 if observation_frame == "heading" else 0
+        integral = np.full(3 if self.error_integral else 0, b * (self.error_integral or 0.0))
         self.obs_low = np.concatenate([np.full(3, -b), np.full(3, -VELOCITY_BOUND), np.full(9, -1.0),
-                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x,
+                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x, -integral,
                                        np.full(heading, -1.0)])
         self.obs_high = np.concatenate([np.full(3, b), np.full(3, VELOCITY_BOUND), np.full(9, 1.0),
                                         np.full(3, MAX_RATE), np.full(n, max(4.0, omega_max)), np.full(n, 1.0),
-                                        hi_x, np.full(heading, 1.0)])
+                                        hi_x, integral, np.full(heading, 1.0)])
         self.obs_dim = self.obs_low.size
         self._no_noise = np.zeros((0, 0))
 
@@ -385,6 +400,7 @@ class EpisodeBatch:
         self.prev_action[index] = 0.0
         self.steps[index] = 0
         self._held[index] = 0
+        self.integral[index] = 0.0
         self._reason[index] = 0
         vmin, vmax = self.sim.voltage_limits()  # per env: battery randomization moves V_max
         self._volt_mid[index] = (0.5 * (vmin + vmax))[index, None]
@@ -414,7 +430,12 @@ class EpisodeBatch:
         self.task.advance()
         self.steps += 1
         sim, w, task = self.sim, self.weights, self.task
-        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, task.position_error(),
+        error = task.position_error()
+        if self.error_integral:
+            decay = math.exp(-sim.control_dt / self.error_integral)
+            self.integral *= decay
+            self.integral += (1.0 - decay) * self.error_integral * error
+        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, error,
                       task.bonus_offset(), task.velocity_ref, task.yaw_ref, action, self.prev_action, self.hover_power,
                       task.bound, task.ceiling, self._weight_vector, self._terms, self._norms, self._reason,
                       self._reward)
@@ -448,8 +469,11 @@ class EpisodeBatch:
         if self.obs_noise > 0:
             noise = self.obs_noise * sim.random.standard_normal((sim.num_envs, self.obs_dim))
         out = np.empty((sim.num_envs, self.obs_dim), dtype=np.float32)
+        extra = task.extra_obs()
+        if self.error_integral:
+            extra = np.concatenate([extra, task.to_observation_frame(self.integral)], axis=1)
         _observation(task.position_error(), sim.velocity_world, sim.rotation, sim.state, sim.heading, task.yaw_ref,
-                     sim.hover_speed, self.prev_action, np.ascontiguousarray(task.extra_obs(), dtype=np.float64),
+                     sim.hover_speed, self.prev_action, np.ascontiguousarray(extra, dtype=np.float64),
                      task.observation_frame == "heading", noise, self.obs_low, self.obs_high, out)
         return out
 
