@@ -136,8 +136,8 @@ def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action,
             for k in range(terms.shape[1]):
                 terms[b, k] = 0.0  # no meaningful shaping (nor alive bonus) on a diverged state
         else:
-            terms[b, 9] = weights[9]
-        terms[b, 10] = -weights[10] if code > 0 else 0.0
+            terms[b, 9] = weights[9]  # alive
+        terms[b, 10] = -weights[10] if code > 0 else 0.0  # crash
         total = 0.0
         for k in range(terms.shape[1]):
             total += terms[b, k]
@@ -361,8 +361,6 @@ class EpisodeBatch:
         self.integral = np.zeros((B, 3))  # leaky integral of the position error (world NED) [m s]
         self.window_steps = max(1, int(round(self.task.success_window / self.sim.control_dt)))
         self.hover_power = self._hover_power()
-        self._terms = np.zeros((B, len(STEP_TERMS)))
-        self._reward = np.zeros(B)
         self._weight_vector = np.array([weights[k] for k in STEP_TERMS])
         self._volt_mid = np.zeros((B, 1))
         self._volt_half = np.zeros((B, 1))
@@ -431,18 +429,17 @@ class EpisodeBatch:
         self.steps += 1
         sim, w, task = self.sim, self.weights, self.task
         error = task.position_error()
+        terms, reward = np.empty((sim.num_envs, len(STEP_TERMS))), np.empty(sim.num_envs)  # fresh: info keeps views
         if self.error_integral:
             decay = math.exp(-sim.control_dt / self.error_integral)
             self.integral *= decay
             self.integral += (1.0 - decay) * self.error_integral * error
         _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, error,
                       task.bonus_offset(), task.velocity_ref, task.yaw_ref, action, self.prev_action, self.hover_power,
-                      task.bound, task.ceiling, self._weight_vector, self._terms, self._norms, self._reason,
-                      self._reward)
+                      task.bound, task.ceiling, self._weight_vector, terms, self._norms, self._reason, reward)
         reason = self._reason.copy()
         terminated = reason > 0
-        reward = self._reward.copy()
-        self._step_terms = self._terms.copy()
+        self._step_terms = terms
         flag = task.success(self._norms[:, 0], self._norms[:, 1])
         self._held = np.where(flag & ~terminated, self._held + 1, 0)
         extra = {}
