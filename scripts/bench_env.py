@@ -5,8 +5,9 @@ Usage:  python scripts/bench_env.py [--env multirotor_gym/Hover-v0] [--seconds 2
 Single env through `gymnasium.make` (its default wrappers included) with random
 actions and resets counted; native vector env through `gymnasium.make_vec(...,
 vectorization_mode="vector_entry_point")` at N = 1, 64, 1024, 4096 (autoreset
-included); the SB3 `VecEnv` adapter at the largest N; and, with the heading-frame
-observation the training recipes use, the single env and the adapter at N = 256.
+included); the SB3 `VecEnv` adapter at the largest N; and, with the env options
+of the PPO recipe for the task (`agents/hyperparams/ppo.toml`: heading-frame
+observation, error integral), the single env and the adapter at its 256 envs.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import multirotor_gym  # noqa: F401  (registers the ids)
+from multirotor_gym.training.config import load_hyperparams
 
 SIZES = (1, 64, 1024, 4096)
 
@@ -87,12 +89,14 @@ def main() -> None:
         print(f"{f'vector env N={n}':<28} {sps:>14,.0f} {rt:>15,.0f}")
     sps, rt = bench_vector(args.env, SIZES[-1], args.seconds, sb3=True, **kw)
     print(f"{f'SB3 VecEnv adapter N={SIZES[-1]}':<28} {sps:>14,.0f} {rt:>15,.0f}")
-    # The training recipes use the heading-frame observation and 256 envs.
-    heading = dict(kw, observation_frame="heading")
-    sps, rt = bench_single(args.env, args.seconds, **heading)
-    print(f"{'single env, heading frame':<28} {sps:>14,.0f} {rt:>15,.0f}")
-    sps, rt = bench_vector(args.env, 256, args.seconds, sb3=True, **heading)
-    print(f"{'SB3 adapter N=256, heading':<28} {sps:>14,.0f} {rt:>15,.0f}")
+    recipe = load_hyperparams("PPO", args.env)
+    options = dict(kw, **recipe.get("env_kwargs", {}))
+    print(f"PPO recipe env options: {recipe.get('env_kwargs', {})}")
+    sps, rt = bench_single(args.env, args.seconds, **options)
+    print(f"{'single env, recipe options':<28} {sps:>14,.0f} {rt:>15,.0f}")
+    n = int(recipe.get("n_envs", 256))
+    sps, rt = bench_vector(args.env, n, args.seconds, sb3=True, **options)
+    print(f"{f'SB3 adapter N={n}, recipe':<28} {sps:>14,.0f} {rt:>15,.0f}")
 
 
 if __name__ == "__main__":
