@@ -156,7 +156,7 @@ BAD_KWARGS = [
     (dict(flavour=1), TypeError, "unknown option"),
     (dict(yaw_target="north"), ValueError, "yaw_target must be 'start' or a heading"),
     (dict(yaw_target=4.0), ValueError, "yaw_target must be 'start' or a heading"),
-    (dict(error_integral=0.0), ValueError, "error_integral must be None"),
+    (dict(error_integral=-1.0), ValueError, "error_integral must be None"),
     (dict(error_integral=float("nan")), ValueError, "error_integral must be None"),
     (dict(error_integral="1"), ValueError, "error_integral must be None"),
 ]
@@ -339,7 +339,9 @@ def test_error_integral_observation():
     tau = 0.5
     world = make("multirotor_gym/Hover-v0", error_integral=tau).unwrapped
     heading = make("multirotor_gym/Hover-v0", error_integral=tau, observation_frame="heading").unwrapped
-    assert world.observation_space.shape[0] == make("multirotor_gym/Hover-v0").observation_space.shape[0] + 3
+    plain = make("multirotor_gym/Hover-v0").observation_space.shape[0]
+    assert world.observation_space.shape[0] == plain + 3
+    assert make("multirotor_gym/Hover-v0", error_integral=0).observation_space.shape[0] == plain  # 0: off
     rng = np.random.default_rng(2)
     for episode in range(2):
         ow, _ = world.reset(seed=episode)

@@ -12,7 +12,7 @@ Common keyword arguments of every env:
 * ``obs_noise``: std of Gaussian noise added to every observation entry.
 * ``observation_frame``: "world" (default) or "heading" (world vectors turned by
   the current yaw; see `multirotor_gym.envs.core`).
-* ``error_integral``: None (default) or the time constant [s] of a leaky integral
+* ``error_integral``: None or 0 (off, the default) or the time constant [s] of a leaky integral
   of the position error appended to the observation (see `multirotor_gym.envs.core`).
 * ``reward_weights``: overrides of `multirotor_gym.envs.core.DEFAULT_REWARD_WEIGHTS`.
 * ``render_mode``: None, "rgb_array" or "human"; ``camera``: "chase" or "fixed".

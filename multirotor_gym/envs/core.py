@@ -24,7 +24,7 @@ error integral        3       leaky integral of the position error [m s]; with
 heading error         2       sin, cos of (yaw - yaw_ref); heading frame only
 ====================  ======  ==================================================
 
-``error_integral=tau`` (ours; seconds, off by default) appends the position
+``error_integral=tau`` (ours; seconds, off by default or with 0) appends the position
 error's leaky integral I, updated after every control step of length dt with the
 new error e as I <- a I + (1 - a) tau e, a = exp(-dt / tau), and zero at an
 episode's start: a constant error e gives I -> tau e. A memoryless policy can
@@ -340,9 +340,9 @@ class EpisodeBatch:
             raise ValueError(f"obs_noise must be a number >= 0 (std of Gaussian noise), got {obs_noise!r}")
         self.obs_noise = float(obs_noise)
         if error_integral is not None and not (isinstance(error_integral, (int, float))
-                                               and math.isfinite(error_integral) and error_integral > 0):
-            raise ValueError(f"error_integral must be None (off) or a time constant > 0 s, got {error_integral!r}")
-        self.error_integral = None if error_integral is None else float(error_integral)
+                                               and math.isfinite(error_integral) and error_integral >= 0):
+            raise ValueError(f"error_integral must be None or 0 (off) or a time constant > 0 s, got {error_integral!r}")
+        self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
         for key, value in (reward_weights or {}).items():
             if key not in weights:
