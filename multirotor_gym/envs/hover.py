@@ -30,6 +30,7 @@ import numpy as np
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, initial_state_near_hover
 from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.physics.state import quat_to_euler
 
 HOVER_ALTITUDE = 10.0
 
@@ -59,8 +60,7 @@ class HoverTask(Task):
         states = initial_state_near_hover(self.sim, rng, self.target[index], self.start_radius, self.tilt_max,
                                           self.rate_max, self.speed_max, 0.2)
         if self.yaw_target == "start":
-            w, x, y, z = states[:, 6:10].T
-            self.yaw_ref[index] = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            self.yaw_ref[index] = quat_to_euler(states[:, 6:10])[..., 2]
         else:
             self.yaw_ref[index] = self.yaw_target
         return states
