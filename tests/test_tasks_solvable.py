@@ -17,7 +17,7 @@ import pytest
 
 from agents.controllers import ControllerPolicy
 from multirotor_gym import get_vehicle
-from multirotor_gym.training.evaluate import SUCCESS_WINDOW, episode_metrics, run_episodes, task_name
+from multirotor_gym.training.evaluate import episode_metrics, run_episodes, success_window
 
 VEHICLES = ["quad_x", "quad_plus", "hex"]
 EPISODES = 4
@@ -33,7 +33,7 @@ def fly(env_id, vehicle, **kwargs):
 def test_controller_completes_task(task, vehicle):
     env_id = f"multirotor_gym/{task}-v0"
     records = fly(env_id, vehicle)
-    metrics = [episode_metrics(r, SUCCESS_WINDOW[task_name(env_id)]) for r in records]
+    metrics = [episode_metrics(r, success_window(env_id)) for r in records]
     assert len(metrics) == EPISODES
     assert all(m["crash"] == 0 for m in metrics)
     assert all(m["success"] == 1 for m in metrics), [round(m["mean_error"], 3) for m in metrics]

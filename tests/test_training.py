@@ -95,7 +95,7 @@ def test_env_is_success_is_the_evaluation_success():
 
     from agents.controllers import ControllerPolicy
     from multirotor_gym import get_vehicle
-    from multirotor_gym.training.evaluate import SUCCESS_WINDOW
+    from multirotor_gym.training.evaluate import success_window
 
     n = 16
     venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point",
@@ -113,7 +113,8 @@ def test_env_is_success_is_the_evaluation_success():
                 flags[i].append(bool(final["success"][i]))
                 if term[i] or trunc[i]:
                     reported[i], terminated[i] = bool(final["is_success"][i]), bool(term[i])
-    expected = [episode_metrics(record(f, np.zeros(len(f)), terminated=t), SUCCESS_WINDOW["Hover"])["success"] == 1.0
+    window = success_window("multirotor_gym/Hover-v0")
+    expected = [episode_metrics(record(f, np.zeros(len(f)), terminated=t), window)["success"] == 1.0
                 for f, t in zip(flags, terminated)]
     assert reported == expected
     assert sum(expected) >= 1 and sum(terminated) == 3 and sum(not e for e in expected) > 3, "not all kinds of episode"

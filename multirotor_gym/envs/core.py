@@ -165,20 +165,6 @@ def _info_terms(x, air, err, nu0, radius, out):
         out[b, 5] = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
 
 
-@nb.njit(cache=True, nogil=True)
-def _turn_by_yaw(vectors, heading):
-    """Vectors (B, M, 3) turned by minus the yaw whose cos, sin are ``heading`` (B, 2)."""
-    out = np.empty_like(vectors)
-    for b in range(vectors.shape[0]):
-        c, s = heading[b, 0], heading[b, 1]
-        for m in range(vectors.shape[1]):
-            x, y = vectors[b, m, 0], vectors[b, m, 1]
-            out[b, m, 0] = c * x + s * y
-            out[b, m, 1] = c * y - s * x
-            out[b, m, 2] = vectors[b, m, 2]
-    return out
-
-
 @nb.njit(cache=True, nogil=True, inline="always")
 def _put(row, j, x, y, z, c, s, turn):
     """Write the vector (x, y, z) at row[j:j+3], turned by minus the yaw (c, s) if ``turn``."""
@@ -187,6 +173,16 @@ def _put(row, j, x, y, z, c, s, turn):
     else:
         row[j], row[j + 1] = x, y
     row[j + 2] = z
+
+
+@nb.njit(cache=True, nogil=True)
+def _turn_by_yaw(vectors, heading):
+    """Vectors (B, M, 3) turned by minus the yaw whose cos, sin are ``heading`` (B, 2)."""
+    out = np.empty_like(vectors)
+    for b in range(vectors.shape[0]):
+        for m in range(vectors.shape[1]):
+            _put(out[b, m], 0, vectors[b, m, 0], vectors[b, m, 1], vectors[b, m, 2], heading[b, 0], heading[b, 1], True)
+    return out
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")

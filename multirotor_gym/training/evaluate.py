@@ -26,15 +26,6 @@ from typing import Callable
 
 import numpy as np
 
-from multirotor_gym.envs.forward_flight import ForwardFlightTask
-from multirotor_gym.envs.hover import HoverTask
-from multirotor_gym.envs.trajectory import TrajectoryTask
-from multirotor_gym.envs.waypoint import WaypointTask
-from multirotor_gym.envs.wind_hover import WindHoverTask
-
-#: Task name -> success window [s] (0: the flag at the final step).
-SUCCESS_WINDOW = {task.name: task.success_window
-                  for task in (HoverTask, WindHoverTask, WaypointTask, TrajectoryTask, ForwardFlightTask)}
 
 
 @dataclass(frozen=True)
@@ -111,13 +102,19 @@ def run_episodes(env_id: str, act: Callable[[np.ndarray, object], np.ndarray], e
     return [r for r in records if r is not None]
 
 
-def task_name(env_id: str) -> str:
-    return env_id.split("/")[-1].split("-v")[0]
+def success_window(env_id: str) -> float:
+    """The success window [s] of a registered env id's task (`Task.success_window`)."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    import multirotor_gym  # noqa: F401  (registers the ids)
+
+    return load_env_creator(gym.spec(env_id).entry_point).task_class.success_window
 
 
 def evaluate_policy_fn(env_id: str, act, episodes: int = 100, seed: int = 0, **env_kwargs) -> dict[str, float]:
     records = run_episodes(env_id, act, episodes, seed, **env_kwargs)
-    window = SUCCESS_WINDOW[task_name(env_id)]
+    window = success_window(env_id)
     return summarise([episode_metrics(r, window) for r in records])
 
 
