@@ -4,11 +4,12 @@ judged by the evaluation's own success definition
 (`multirotor_gym.training.evaluate`).
 
 Tolerances: every episode of 4 seeded ones succeeds (Hover: within 0.1 m with
-rates below 0.1 rad/s for the last 2 s; Waypoint: all waypoints reached;
-Trajectory: within 0.15 m of the reference for the last 2 s; ForwardFlight:
+rates below 0.1 rad/s and heading within 5 deg for the last 2 s; Waypoint: all
+waypoints reached, heading within 5 deg at the end; Trajectory: within 0.15 m of
+the reference and heading within 5 deg for the last 2 s; ForwardFlight:
 air-velocity error < 1 m/s, altitude error < 0.5 m, heading error < 10 deg for the
 last 1 s; WindHover, "moderate" turbulence and gusts unknown to the controller:
-within 0.5 m for the last 2 s).
+within 0.5 m and heading within 5 deg for the last 2 s).
 """
 
 from __future__ import annotations

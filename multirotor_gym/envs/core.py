@@ -89,6 +89,8 @@ COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rat
 STEP_TERMS = COMMON_TERMS + ("alive", "crash")
 _STEP_KEYS = tuple(f"reward_{name}" for name in STEP_TERMS)
 RATE_PRECISION_SCALE = 0.1  # rad/s
+#: Success rules that command a heading hold it within this [rad] (5 deg).
+HEADING_TOLERANCE = math.radians(5.0)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -288,6 +290,12 @@ class Task:
         """Per env: is the vehicle doing what the task asks right now (for evaluation)?
         ``error`` is |position error| [m] and ``rate`` |body rates| [rad/s], per env."""
         return error < 0.1
+
+    def heading_held(self, tolerance: float = HEADING_TOLERANCE) -> np.ndarray:
+        """Per env: is the yaw within ``tolerance`` [rad] of the heading reference ``yaw_ref``?
+        (cos(yaw - yaw_ref) from the cos, sin of the yaw in `BatchedSimulation.heading`.)"""
+        c, s = self.sim.heading[:, 0], self.sim.heading[:, 1]
+        return c * np.cos(self.yaw_ref) + s * np.sin(self.yaw_ref) > math.cos(tolerance)
 
     # -- shared ------------------------------------------------------------
     def to_observation_frame(self, vectors: np.ndarray) -> np.ndarray:

@@ -19,8 +19,10 @@ tried with PPO (README, Training); with the heading-frame observation the
 success term took PPO from 47 % to 73-100 % success (seeds 0-2), most of the
 gain in episodes that had ended above the 0.1 rad/s rate limit.
 Task block of the observation: empty.
-Success (evaluation): within 0.1 m of the target with body rates below
-0.1 rad/s.
+Success (evaluation): within 0.1 m of the target, body rates below 0.1 rad/s
+and heading within 5 deg of the heading reference, at every step of the last
+2 s. The heading bound matters: without it a policy that yaws steadily at just
+under 0.1 rad/s (and never holds the commanded heading) passed.
 """
 
 from __future__ import annotations
@@ -66,7 +68,7 @@ class HoverTask(Task):
         return states
 
     def success(self, error, rate):
-        return (error < 0.1) & (rate < 0.1)
+        return (error < 0.1) & (rate < 0.1) & self.heading_held()
 
 
 class HoverEnv(MultirotorEnv):

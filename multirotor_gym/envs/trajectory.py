@@ -15,7 +15,9 @@ velocity now (3) [m/s] (or all four in the heading frame, see
 `multirotor_gym.envs.core`). The position-error block is the reference now.
 Reward: the common shaped terms of `DEFAULT_REWARD_WEIGHTS`, velocity measured
 against the reference velocity.
-Success: within 0.15 m of the reference.
+Success: within 0.15 m of the reference and heading within 5 deg of the
+heading reference (north, the yaw of `reference()` and of the reward's heading
+term) for the last 2 s.
 """
 
 from __future__ import annotations
@@ -103,7 +105,7 @@ class TrajectoryTask(Task):
         return self._evaluate(t, np.full(t.size, env))[0]
 
     def success(self, error, rate):
-        return error < 0.15
+        return (error < 0.15) & self.heading_held()
 
 
 class TrajectoryEnv(MultirotorEnv):

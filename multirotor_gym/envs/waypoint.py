@@ -18,7 +18,9 @@ left shrank in the step) and ``waypoint`` (+10 each time one is reached); the
 velocity weight is 0.02. With bonuses on the distance to the current waypoint,
 reaching one cost more bonus (the target jumps 3-5 m away) than it paid, and
 PPO learnt to hover 1.2 m short of the first waypoint.
-Success: every waypoint reached and within 0.3 m of the last.
+Success: every waypoint reached, and at the final step within 0.3 m of the
+last with the heading within 5 deg of the heading reference (north, the yaw of
+`reference()` and of the reward's heading term).
 """
 
 from __future__ import annotations
@@ -114,7 +116,7 @@ class WaypointTask(Task):
         return {"waypoint": self._reached, "progress": self._progress}
 
     def success(self, error, rate):
-        return (self.current >= self.num_waypoints) & (error < self.reach_radius)
+        return (self.current >= self.num_waypoints) & (error < self.reach_radius) & self.heading_held()
 
 
 class WaypointEnv(MultirotorEnv):

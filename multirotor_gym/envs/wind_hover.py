@@ -7,9 +7,10 @@ MIL-F-8785C Dryden turbulence and discrete 1-cosine gusts, all scaled with the
 severity. A ``wind=`` argument replaces the composite. The policy does not
 observe the wind; it enters the aerodynamics as air-relative velocity.
 
-Success (evaluation, ours): within 0.5 m of the target. Hover's 0.1 m and
-0.1 rad/s box is not a fair test under turbulence: the cascaded baseline, which
-holds 0.1 m in still air, is shaken out of it by moderate turbulence.
+Success (evaluation, ours): within 0.5 m of the target and heading within
+5 deg of the heading reference for the last 2 s. Hover's 0.1 m and 0.1 rad/s
+box is not a fair test under turbulence: the cascaded baseline, which holds
+0.1 m in still air, is shaken out of it by moderate turbulence.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class WindHoverTask(HoverTask):
         return options
 
     def success(self, error, rate):
-        return error < 0.5
+        return (error < 0.5) & self.heading_held()
 
 
 class WindHoverEnv(MultirotorEnv):

@@ -5,12 +5,13 @@ task and ``terminated``): the episode must not crash, and the flag must hold at
 every step of the final window of the task's `Task.success_window` seconds (the
 env reports the same as ``info["is_success"]`` at an episode's end):
 
-* Hover: within 0.1 m of the target with body rates below 0.1 rad/s for the
+* Hover: within 0.1 m of the target, body rates below 0.1 rad/s and heading
+  within 5 deg of the heading reference for the last 2 s;
+* WindHover: within 0.5 m of the target and heading within 5 deg for the last 2 s;
+* Waypoint: every waypoint reached, and within 0.3 m of the last one with the
+  heading within 5 deg at the final step;
+* Trajectory: within 0.15 m of the reference and heading within 5 deg for the
   last 2 s;
-* WindHover: within 0.5 m of the target for the last 2 s;
-* Waypoint: every waypoint reached, and within 0.3 m of the last one at the
-  final step;
-* Trajectory: within 0.15 m of the reference for the last 2 s;
 * ForwardFlight: air-velocity error below 1 m/s, altitude error below 0.5 m and
   heading error below 10 deg for the last 1 s.
 
