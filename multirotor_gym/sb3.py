@@ -22,7 +22,7 @@ try:
 except ImportError as exc:  # pragma: no cover - depends on the optional extra
     raise ImportError("multirotor_gym.sb3 needs stable-baselines3: pip install 'multirotor-gym[train]'") from exc
 
-from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.envs.vector import MultirotorVectorEnv, check_seed
 
 
 class SB3VecEnv(VecEnv):
@@ -37,7 +37,7 @@ class SB3VecEnv(VecEnv):
             raise TypeError(f"env must be a MultirotorVectorEnv or a multirotor_gym id, got {type(env).__name__}")
         self.venv = env
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
-        self._seed = seed
+        self._seed = None if seed is None else check_seed(seed, "seed")
         self._actions: np.ndarray | None = None
         self.render_mode = None
 
@@ -70,6 +70,8 @@ class SB3VecEnv(VecEnv):
         self.venv.close()
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:
+        if seed is not None:
+            seed = check_seed(seed, "seed")  # here, not at the next reset()
         self._seed = seed
         return [None if seed is None else seed + i for i in range(self.num_envs)]
 

@@ -144,22 +144,77 @@ def test_out_of_range_actions_are_clipped():
 BAD_KWARGS = [
     (dict(vehicle="octo"), ValueError, "unknown vehicle 'octo'"),
     (dict(model="model4"), ValueError, "unknown model 'model4'"),
-    (dict(control_hz=-1), ValueError, "control_hz must be a positive number"),
+    (dict(control_hz=-1), ValueError, r"control_hz must be a number in \[1, 1000\] Hz, got -1"),
+    (dict(control_hz=0.001, physics_hz=1.0), ValueError, r"control_hz must be a number in \[1, 1000\] Hz"),
+    (dict(control_hz=5000, physics_hz=5000), ValueError, r"control_hz must be a number in \[1, 1000\] Hz"),
+    (dict(control_hz=True), ValueError, "control_hz must be a number .*got bool"),
+    (dict(control_hz="100"), ValueError, "control_hz must be a number .*got str"),
+    (dict(physics_hz=1e6), ValueError, r"physics_hz must be a number in \[50, 20000\] Hz"),
+    (dict(physics_hz=10.0, control_hz=10.0), ValueError, r"physics_hz must be a number in \[50, 20000\] Hz"),
     (dict(control_hz=100, physics_hz=250), ValueError, "integer multiple"),
-    (dict(episode_seconds=0), ValueError, "episode_seconds must be a positive number"),
+    (dict(control_hz=100, physics_hz=50), ValueError, "integer multiple"),
+    (dict(episode_seconds=0), ValueError, r"episode_seconds must be a number in \[0.01, 3600\] s, got 0"),
+    (dict(episode_seconds=True), ValueError, "episode_seconds must be a number .*got bool True"),
+    (dict(episode_seconds=1e6), ValueError, r"episode_seconds must be a number in \[0.01, 3600\] s"),
+    (dict(episode_seconds=float("nan")), ValueError, "episode_seconds must be a number in"),
+    (dict(episode_seconds=0.001), ValueError, "episode_seconds must be a number in"),  # under one control step
     (dict(randomize={"mass": 0.7}), ValueError, "randomize.mass must be a fraction"),
+    (dict(randomize={"mass": True}), ValueError, "randomize.mass must be a fraction"),
     (dict(randomize={"colour": 0.1}), ValueError, "unknown randomize key"),
-    (dict(obs_noise=-0.1), ValueError, "obs_noise must be a number >= 0"),
+    (dict(randomize="yes"), TypeError, "randomize must be None, a bool"),
+    (dict(obs_noise=-0.1), ValueError, r"obs_noise must be a number in \[0, 1\]"),
+    (dict(obs_noise=5.0), ValueError, r"obs_noise must be a number in \[0, 1\]"),
+    (dict(obs_noise=True), ValueError, "obs_noise must be a number .*got bool"),
     (dict(reward_weights={"speed": 1.0}), ValueError, "unknown reward weight 'speed'"),
+    (dict(reward_weights=[1, 2]), ValueError, r"reward_weights must be a dict \{name: weight\}.*got list"),
+    (dict(reward_weights={"crash": "10"}), ValueError, r"reward weight 'crash' must be a number in \[-1000, 1000\]"),
+    (dict(reward_weights={"crash": True}), ValueError, "reward weight 'crash' must be a number"),
+    (dict(reward_weights={"crash": 1e9}), ValueError, r"reward weight 'crash' must be a number in \[-1000, 1000\]"),
     (dict(render_mode="window"), ValueError, "render_mode must be one of"),
+    (dict(camera="top"), ValueError, "camera must be one of"),
+    (dict(render_size=0), ValueError, r"render_size must be an integer in \[16, 4096\]"),
     (dict(tilt_max_deg=120), ValueError, "tilt_max_deg must be in"),
     (dict(flavour=1), TypeError, "unknown option"),
     (dict(yaw_target="north"), ValueError, "yaw_target must be 'start' or a heading"),
     (dict(yaw_target=4.0), ValueError, "yaw_target must be 'start' or a heading"),
-    (dict(error_integral=-1.0), ValueError, "error_integral must be None"),
-    (dict(error_integral=float("nan")), ValueError, "error_integral must be None"),
+    (dict(error_integral=-1.0), ValueError, "error_integral must be"),
+    (dict(error_integral=float("nan")), ValueError, "error_integral must be"),
     (dict(error_integral="1"), ValueError, "error_integral must be None"),
+    (dict(error_integral=True), ValueError, "error_integral must be None"),
+    (dict(error_integral=1e4), ValueError, r"error_integral must be a number in \[0, 100\] s"),
+    (dict(wind=1000.0), ValueError, r"wind speed must be finite and in \[0, 40\]"),
+    (dict(wind=-1.0), ValueError, "wind speed must be finite and in"),
+    (dict(wind="gale"), ValueError, "unknown wind 'gale'"),
+    (dict(wind=True), TypeError, "wind must be"),
+    (dict(observation_frame="body"), ValueError, "observation_frame must be one of"),
 ]
+
+#: Other ids' own options.
+BAD_TASK_KWARGS = [
+    ("multirotor_gym/ForwardFlight-v0", dict(min_airspeed="1"), r"min_airspeed must be a number in \[0, 18\] m/s"),
+    ("multirotor_gym/ForwardFlight-v0", dict(max_airspeed="fast"), "max_airspeed must be a number"),
+    ("multirotor_gym/ForwardFlight-v0", dict(max_airspeed=40.0), r"max_airspeed must be a number in \[0, 18\] m/s"),
+    ("multirotor_gym/ForwardFlight-v0", dict(min_airspeed=10.0, max_airspeed=5.0), "must not exceed max_airspeed"),
+    ("multirotor_gym/ForwardFlight-v0", dict(command_period=0), r"command_period must be a number in \(0, 3600\] s"),
+    ("multirotor_gym/ForwardFlight-v0", dict(command_period="5"), "command_period must be a number"),
+    ("multirotor_gym/Waypoint-v0", dict(num_waypoints=True), r"num_waypoints must be an integer in \[1, 50\]"),
+    ("multirotor_gym/Waypoint-v0", dict(num_waypoints=0), r"num_waypoints must be an integer in \[1, 50\]"),
+    ("multirotor_gym/Waypoint-v0", dict(lookahead=2.0), r"lookahead must be an integer in \[0, 10\]"),
+    ("multirotor_gym/Waypoint-v0", dict(reach_radius="0.3"), r"reach_radius must be a number in \[0.05, 5\] m"),
+    ("multirotor_gym/WindHover-v0", dict(wind=100.0), "wind speed must be finite and in"),
+]
+
+
+@pytest.mark.parametrize("env_id, kwargs, message", BAD_TASK_KWARGS)
+def test_bad_task_options_raise_clear_errors(env_id, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        make(env_id, **kwargs)
+
+
+@pytest.mark.parametrize("num_envs", [0, -3, 2.0, True, "4", 10**9])
+def test_bad_num_envs_raises_one_clear_line(num_envs):
+    with pytest.raises(ValueError, match=r"num_envs must be an integer in \[1, \d+\], got"):
+        gym.make_vec("multirotor_gym/Hover-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
 
 
 @pytest.mark.parametrize("kwargs, error, message", BAD_KWARGS)

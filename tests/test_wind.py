@@ -533,6 +533,16 @@ def test_severity_composites_scale_with_severity():
         (lambda: make_wind(-2.0), ValueError, "speed"),
         (lambda: make_wind([1.0]), TypeError, "wind"),
         (lambda: wind_from_severity(1.5), ValueError, r"severity.*\[0, 1\]"),
+        # Speeds beyond MAX_WIND_SPEED (40 m/s) are taken as mistakes.
+        (lambda: make_wind(41.0), ValueError, r"wind speed must be finite and in \[0, 40\]"),
+        (lambda: ConstantWind(speed=100.0), ValueError, r"speed must be finite and in \[0, 40\]"),
+        (lambda: ConstantWind((30.0, 30.0, 0.0)), ValueError, r"velocity must have a magnitude in \[0, 40\]"),
+        (lambda: DrydenTurbulence(100.0), ValueError, r"severity \(W20\) must be finite and in \[0, 40\]"),
+        (lambda: DrydenTurbulence(mean_wind=(0.0, 50.0, 0.0)), ValueError, "mean_wind must have a magnitude"),
+        (lambda: DrydenTurbulence(min_airspeed=1e3), ValueError, "min_airspeed"),
+        (lambda: OneCosineGust((0.0, 0.0, 45.0), length=1.0), ValueError, "amplitude must have a magnitude"),
+        (lambda: OneCosineGust((1.0, 0.0, 0.0), length=1e6), ValueError, "length"),
+        (lambda: OneCosineGust((1.0, 0.0, 0.0), length=1.0, mean_wind=(41.0, 0.0, 0.0)), ValueError, "mean_wind"),
     ],
 )
 def test_constructor_validation(build, exc, match):
@@ -580,3 +590,34 @@ def test_call_validation(name):
     with pytest.raises(TypeError, match="rng"):
         model.reset_envs([0], None)
     assert model.step(0.01, pos, vel).shape == (4, 3)
+
+
+def test_one_wind_instance_configures_independent_envs():
+    """A model given to two envs (of different sizes) is copied by each: neither env
+    re-resets the other's wind, both behave as if built from fresh models, and the
+    instance given stays as it was."""
+    import gymnasium as gym
+
+    import multirotor_gym  # noqa: F401
+
+    def run(wind_a, wind_b):
+        a = gym.make_vec("multirotor_gym/Hover-v0", num_envs=3, vectorization_mode="vector_entry_point", wind=wind_a)
+        b = gym.make_vec("multirotor_gym/Hover-v0", num_envs=5, vectorization_mode="vector_entry_point", wind=wind_b)
+        a.reset(seed=1)
+        b.reset(seed=2)
+        out_a, out_b = [], []
+        for _ in range(40):  # interleaved, as two envs of one program would be
+            out_a.append(a.step(np.zeros((3, 4), dtype=np.float32))[0])
+            out_b.append(b.step(np.zeros((5, 4), dtype=np.float32))[0])
+            out_a[-1] = np.concatenate([out_a[-1].ravel(), a.unwrapped.batch.sim.wind_world.ravel()])
+            out_b[-1] = np.concatenate([out_b[-1].ravel(), b.unwrapped.batch.sim.wind_world.ravel()])
+        assert a.unwrapped.batch.sim.wind is not b.unwrapped.batch.sim.wind
+        return np.array(out_a), np.array(out_b)
+
+    shared = wind_from_severity(1.0)
+    a_shared, b_shared = run(shared, shared)
+    a_fresh, b_fresh = run(wind_from_severity(1.0), wind_from_severity(1.0))
+    np.testing.assert_array_equal(a_shared, a_fresh)
+    np.testing.assert_array_equal(b_shared, b_fresh)
+    assert np.abs(a_shared[:, -9:]).max() > 1.0  # the wind blew
+    assert shared.num_envs is None  # the caller's instance was never reset

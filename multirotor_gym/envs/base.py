@@ -5,22 +5,31 @@ Common keyword arguments of every env:
 
 * ``vehicle``: preset name ("quad_x", "quad_plus", "hex", ...), `VehicleSpec` or TOML path.
 * ``model``: "model1" (default), "model2", "model3".
-* ``wind``: None, a `multirotor_gym.wind` model, a constant speed [m/s] or a
-  severity ("light", "moderate", "severe").
-* ``control_hz`` (100), ``physics_hz`` (500), ``episode_seconds`` (task default).
+* ``wind``: None, a `multirotor_gym.wind` model (the env steps its own copy, so one
+  instance can configure several envs), a constant speed [m/s] or a severity
+  ("light", "moderate", "severe").
+* ``control_hz`` (100, in [1, 1000]), ``physics_hz`` (500, in [50, 20000], an integer
+  multiple of control_hz), ``episode_seconds`` (task default; one control step to 3600 s).
 * ``randomize``: domain randomization, see `multirotor_gym.envs.randomization`.
-* ``obs_noise``: std of Gaussian noise added to every observation entry.
+* ``obs_noise``: std of Gaussian noise added to every observation entry (in [0, 1]),
+  drawn from each env's own stream (a vector env matches single envs).
 * ``observation_frame``: "world" (default) or "heading" (world vectors turned by
   the current yaw; see `multirotor_gym.envs.core`).
-* ``error_integral``: None or 0 (off, the default) or the time constant [s] of a leaky integral
+* ``error_integral``: None or 0 (off, the default) or the time constant [s, <= 100] of a leaky integral
   of the position error appended to the observation (see `multirotor_gym.envs.core`).
-* ``reward_weights``: overrides of `multirotor_gym.envs.core.DEFAULT_REWARD_WEIGHTS`.
-* ``render_mode``: None, "rgb_array" or "human"; ``camera``: "chase" or "fixed".
+* ``reward_weights``: a dict of overrides of `multirotor_gym.envs.core.DEFAULT_REWARD_WEIGHTS`
+  (each finite, in [-1000, 1000]).
+* ``render_mode``: None, "rgb_array" or "human"; ``camera``: "chase" or "fixed";
+  ``render_size`` (480, in [16, 4096] pixels).
 * task options (see each task).
+
+Every argument is checked at construction (ValueError naming it and its range), and a
+rejected `step` or `reset` call changes nothing (state, random streams, wrappers).
 """
 
 from __future__ import annotations
 
+import numbers
 from collections import deque
 from typing import Any
 
@@ -31,6 +40,7 @@ from gymnasium import spaces
 from multirotor_gym.envs.core import EpisodeBatch, Task
 
 TRAIL_LENGTH = 300
+CAMERAS = ("chase", "fixed")
 
 
 class MultirotorEnv(gym.Env):
@@ -43,6 +53,11 @@ class MultirotorEnv(gym.Env):
                  **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if camera not in CAMERAS:
+            raise ValueError(f"camera must be one of {list(CAMERAS)}, got {camera!r}")
+        if isinstance(render_size, bool) or not isinstance(render_size, numbers.Integral) \
+                or not 16 <= render_size <= 4096:
+            raise ValueError(f"render_size must be an integer in [16, 4096] pixels, got {render_size!r}")
         self.batch = EpisodeBatch(self.task_class, 1, **kwargs)
         self.spec_vehicle = self.batch.sim.spec
         self.render_mode = render_mode

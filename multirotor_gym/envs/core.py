@@ -49,12 +49,14 @@ non-numeric dtypes raise ValueError.
 from __future__ import annotations
 
 import math
+import numbers
+from collections.abc import Mapping
 from typing import Any
 
 import numba as nb
 import numpy as np
 
-from multirotor_gym.envs.simulation import BatchedSimulation
+from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
 from multirotor_gym.physics.state import N_BODY
 
 MAX_RATE = 50.0  # rad/s: beyond this the episode is called diverged
@@ -188,16 +190,17 @@ def _turn_by_yaw(vectors, heading):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _observation(err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low, high,
-                 out):
-    """Per env: the observation of the module table into ``out`` (B, D) float32, in
-    the heading frame if ``turn`` (then with the heading error appended); ``noise``
-    (B, D) is added when given (shape (0, 0) for none); non-finite entries become 0,
-    then every entry is clipped to [low, high]."""
+def _observation(rows, err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low,
+                 high, out):
+    """For the envs ``rows`` (R,): the observation of the module table into ``out``
+    (R, D) float32 (row r: env rows[r]), in the heading frame if ``turn`` (then with
+    the heading error appended); ``noise`` (R, D) is added when given (shape (0, 0)
+    for none); non-finite entries become 0, then every entry is clipped to [low, high]."""
     n = prev_action.shape[1]
     k = extra.shape[1]
     row = np.empty(out.shape[1])
-    for b in range(x.shape[0]):
+    for r in range(rows.shape[0]):
+        b = rows[r]
         c, s = heading[b, 0], heading[b, 1]
         _put(row, 0, err[b, 0], err[b, 1], err[b, 2], c, s, turn)
         _put(row, 3, v_world[b, 0], v_world[b, 1], v_world[b, 2], c, s, turn)
@@ -222,10 +225,37 @@ def _observation(err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_actio
             row[18 + 2 * n + k] = s * c_ref - c * s_ref
             row[19 + 2 * n + k] = c * c_ref + s * s_ref
         for j in range(row.shape[0]):
-            value = row[j] + noise[b, j] if noise.shape[0] else row[j]
+            value = row[j] + noise[r, j] if noise.shape[0] else row[j]
             if not math.isfinite(value):  # a diverged env: keep the observation inside the space
                 value = 0.0
-            out[b, j] = min(max(value, low[j]), high[j])
+            out[r, j] = min(max(value, low[j]), high[j])
+
+
+MAX_EPISODE_SECONDS = 3600.0  # s
+MAX_OBS_NOISE = 1.0  # std, in the observation's units (m, m/s, rad/s, ...)
+MAX_ERROR_INTEGRAL = 100.0  # s
+MAX_REWARD_WEIGHT = 1000.0
+
+
+def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "action") -> np.ndarray:
+    """``action`` as a float64 array of exactly ``shape``, clipped to [-1, 1].
+
+    Raises ValueError with one line that names ``name`` (the action, not what it
+    would become downstream) for a non-numeric or boolean dtype, a wrong shape or
+    a NaN/inf entry. Nothing is changed before the check: callers validate first."""
+    try:
+        arr = np.asarray(action)
+    except (TypeError, ValueError):  # ragged sequences and the like
+        raise ValueError(f"{name} must be a real numeric array of shape {shape} ({meaning}), "
+                         f"got {type(action).__name__}") from None
+    if arr.dtype.kind not in "fiu" or arr.dtype == np.bool_:
+        raise ValueError(f"{name} must be a real numeric array ({meaning}), got dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape} ({meaning}), got {arr.shape}")
+    arr = arr.astype(np.float64, copy=False)
+    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
+        raise ValueError(f"{name} contains NaN or inf; expected values in [-1, 1] ({meaning})")
+    return np.minimum(np.maximum(arr, -1.0), 1.0)
 
 
 class Task:
@@ -329,31 +359,40 @@ class EpisodeBatch:
                error_integral: float | None = None, **task_options: Any) -> None:
         from multirotor_gym.wind import make_wind
 
-        wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
-        self.sim = BatchedSimulation(vehicle, num_envs, model, control_hz, physics_hz, wind_model, randomize)
-        self.task = task_class(self.sim, **task_options)
+        # Every argument is checked before anything is built (one line naming the
+        # field and its allowed range); the vehicle and the task options are checked
+        # by their own constructors.
+        num_envs = check_num_envs(num_envs)
+        control_hz, physics_hz = check_rates(control_hz, physics_hz)
+        seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
+        check_number("episode_seconds", seconds, 1.0 / control_hz, MAX_EPISODE_SECONDS, "s")
+        obs_noise = check_number("obs_noise", obs_noise, 0.0, MAX_OBS_NOISE,
+                                 "(std of the Gaussian noise on every observation entry)")
         if observation_frame not in OBSERVATION_FRAMES:
             raise ValueError(f"observation_frame must be one of {list(OBSERVATION_FRAMES)}, got {observation_frame!r}")
-        self.task.observation_frame = observation_frame
-        seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
-        if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
-            raise ValueError(f"episode_seconds must be a positive number, got {seconds!r}")
-        self.max_steps = max(1, int(round(seconds * control_hz)))
-        self.task.episode_seconds = self.max_steps * self.sim.control_dt
-        if not (isinstance(obs_noise, (int, float)) and math.isfinite(obs_noise) and obs_noise >= 0):
-            raise ValueError(f"obs_noise must be a number >= 0 (std of Gaussian noise), got {obs_noise!r}")
-        self.obs_noise = float(obs_noise)
-        if error_integral is not None and not (isinstance(error_integral, (int, float))
-                                               and math.isfinite(error_integral) and error_integral >= 0):
-            raise ValueError(f"error_integral must be None or 0 (off) or a time constant > 0 s, got {error_integral!r}")
-        self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
+        if error_integral is not None:
+            if isinstance(error_integral, bool) or not isinstance(error_integral, numbers.Real):
+                raise ValueError(f"error_integral must be None or 0 (off) or a time constant in (0, "
+                                 f"{MAX_ERROR_INTEGRAL:g}] s, got {error_integral!r}")
+            check_number("error_integral", error_integral, 0.0, MAX_ERROR_INTEGRAL,
+                         "s (None or 0: off; else the time constant)")
         weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
+        if reward_weights is not None and not isinstance(reward_weights, Mapping):
+            raise ValueError(f"reward_weights must be a dict {{name: weight}} with names in {sorted(weights)}, "
+                             f"got {type(reward_weights).__name__} {reward_weights!r}")
         for key, value in (reward_weights or {}).items():
             if key not in weights:
                 raise ValueError(f"unknown reward weight {key!r}; valid: {sorted(weights)}")
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"reward weight {key!r} must be a finite number, got {value!r}")
-            weights[key] = float(value)
+            weights[key] = check_number(f"reward weight {key!r}", value, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
+
+        wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
+        self.sim = BatchedSimulation(vehicle, num_envs, model, control_hz, physics_hz, wind_model, randomize)
+        self.task = task_class(self.sim, **task_options)
+        self.task.observation_frame = observation_frame
+        self.max_steps = max(1, int(round(seconds * control_hz)))
+        self.task.episode_seconds = self.max_steps * self.sim.control_dt
+        self.obs_noise = obs_noise
+        self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         self.weights = weights
 
         spec = self.sim.spec
@@ -386,6 +425,7 @@ class EpisodeBatch:
                                         hi_x, integral, np.full(heading, 1.0)])
         self.obs_dim = self.obs_low.size
         self._no_noise = np.zeros((0, 0))
+        self._all_rows = np.arange(B, dtype=np.int64)
 
     def _hover_power(self) -> float:
         from multirotor_gym.physics.motor import electrical_power
@@ -414,16 +454,11 @@ class EpisodeBatch:
         return np.clip((np.asarray(voltage, dtype=np.float64) - self._volt_mid) / self._volt_half, -1.0, 1.0)
 
     def check_action(self, action, batch: bool) -> np.ndarray:
+        """The action as a (B, N) float64 array clipped to [-1, 1]; ValueError (naming
+        the action, before anything changes) for a wrong dtype, shape or NaN/inf."""
         shape = (self.sim.num_envs, self.num_rotors) if batch else (self.num_rotors,)
-        arr = np.asarray(action)
-        if arr.dtype.kind not in "fiu" or arr.dtype == np.bool_:
-            raise ValueError(f"action must be a real numeric array, got dtype {arr.dtype}")
-        if arr.shape != shape:
-            raise ValueError(f"action must have shape {shape} (one value per rotor in [-1, 1]), got {arr.shape}")
-        arr = arr.astype(np.float64, copy=False)
-        if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
-            raise ValueError("action contains NaN or inf; expected values in [-1, 1]")
-        return np.minimum(np.maximum(arr, -1.0), 1.0).reshape(self.sim.num_envs, self.num_rotors)
+        arr = checked_action(action, shape, "one value per rotor in [-1, 1]")
+        return arr.reshape(self.sim.num_envs, self.num_rotors)
 
     def step(self, action: np.ndarray):
         """Advance all envs one control step with a checked (B, N) action.
@@ -464,17 +499,27 @@ class EpisodeBatch:
         return reward, terminated, truncated, reason
 
     # -- observation and info ------------------------------------------------------
-    def observation(self) -> np.ndarray:
+    def observation(self, index: np.ndarray | None = None) -> np.ndarray:
+        """Observations (B, D) of every env, or (len(index), D) of the envs ``index``.
+
+        Observation noise is drawn from the stream of each env observed, and only
+        from those: after an autoreset the vector env observes the reset envs alone,
+        so that every env's stream sees the draws a single env with its seed sees."""
         sim, task = self.sim, self.task
+        if index is None:
+            rows, streams = self._all_rows, sim.random
+        else:
+            rows = np.asarray(index, dtype=np.int64)
+            streams = sim.random.view(rows)
         noise = self._no_noise
         if self.obs_noise > 0:
-            noise = self.obs_noise * sim.random.standard_normal((sim.num_envs, self.obs_dim))
-        out = np.empty((sim.num_envs, self.obs_dim), dtype=np.float32)
+            noise = self.obs_noise * streams.standard_normal((rows.size, self.obs_dim))
+        out = np.empty((rows.size, self.obs_dim), dtype=np.float32)
         extra = task.extra_obs()
         if self.error_integral:
             extra = np.concatenate([extra, task.to_observation_frame(self.integral)], axis=1)
-        _observation(task.position_error(), sim.velocity_world, sim.rotation, sim.state, sim.heading, task.yaw_ref,
-                     sim.hover_speed, self.prev_action, np.ascontiguousarray(extra, dtype=np.float64),
+        _observation(rows, task.position_error(), sim.velocity_world, sim.rotation, sim.state, sim.heading,
+                     task.yaw_ref, sim.hover_speed, self.prev_action, np.ascontiguousarray(extra, dtype=np.float64),
                      task.observation_frame == "heading", noise, self.obs_low, self.obs_high, out)
         return out
 

@@ -14,7 +14,8 @@ horizontal plane V_cmd (cos psi_cmd, sin psi_cmd) (2) [m/s], air-velocity error
 the heading frame with ``observation_frame="heading"``), and the heading
 error as (sin, cos)(psi - psi_cmd) (2).
 Reward: the common terms (position = altitude error; velocity weight 0), plus
-``airspeed`` 0.5 * |air-velocity error| and ``heading`` 0.5 * (1 - cos heading error).
+``airspeed`` 0.5 * min(|air-velocity error|, 10 m/s) and ``heading`` 0.5 * (1 - cos heading
+error). With the cap no step survived scores below -6.15 (the crash step scores -9 or less).
 Success: air-velocity error below 1 m/s, altitude error below 0.5 m and heading
 error below 10 deg.
 """
@@ -26,12 +27,15 @@ import json
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
-from multirotor_gym.envs.core import Task
+from multirotor_gym.envs.core import Task, check_number
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.physics.state import euler_to_quat
 from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
 
 ALTITUDE = 10.0
+#: The airspeed penalty's cap [m/s]: 0.5 * 10 with the common terms' worst (-2.15)
+#: and the alive bonus leaves every step survived at -6.15 or above, the crash step at -9 or below.
+AIRSPEED_ERROR_CAP = 10.0
 _TRIM_TABLES: dict[str, tuple[np.ndarray, ...]] = {}
 
 
@@ -61,14 +65,12 @@ class ForwardFlightTask(Task):
     def __init__(self, sim, min_airspeed: float = 0.0, max_airspeed: float = MAX_TRIM_AIRSPEED,
                  command_period: float = 5.0, **options):
         super().__init__(sim, **options)
-        if not (0.0 <= min_airspeed <= max_airspeed <= MAX_TRIM_AIRSPEED):
-            raise ValueError(
-                f"need 0 <= min_airspeed <= max_airspeed <= {MAX_TRIM_AIRSPEED} m/s, got {min_airspeed}, {max_airspeed}"
-            )
-        if not (isinstance(command_period, (int, float)) and command_period > 0):
-            raise ValueError(f"command_period must be > 0 s, got {command_period!r}")
-        self.min_airspeed, self.max_airspeed = float(min_airspeed), float(max_airspeed)
-        self.command_period = float(command_period)
+        lo = check_number("min_airspeed", min_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
+        hi = check_number("max_airspeed", max_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
+        if lo > hi:
+            raise ValueError(f"min_airspeed ({lo:g} m/s) must not exceed max_airspeed ({hi:g} m/s)")
+        self.min_airspeed, self.max_airspeed = lo, hi
+        self.command_period = check_number("command_period", command_period, 0.0, 3600.0, "s", low_open=True)
         B = sim.num_envs
         self.airspeed_cmd = np.zeros(B)
         self.next_command = np.zeros(B)
@@ -133,7 +135,8 @@ class ForwardFlightTask(Task):
                                self.to_observation_frame(self._air_error()), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
 
     def reward_terms(self):
-        return {"airspeed": np.linalg.norm(self._air_error(), axis=1)}
+        # Capped like the common terms: the penalty of a step survived stays above the crash penalty.
+        return {"airspeed": np.minimum(np.linalg.norm(self._air_error(), axis=1), AIRSPEED_ERROR_CAP)}
 
     def success(self, error, rate):
         return ((np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5)

@@ -35,7 +35,8 @@ class Randomization:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 0.5):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
+                                               and 0.0 <= value < 0.5):
                 raise ValueError(f"randomize.{f.name} must be a fraction in [0, 0.5), got {value!r}")
 
     @property

@@ -7,7 +7,9 @@ environment (B = num_envs), so both produce the same trajectories.
 
 from __future__ import annotations
 
+import copy
 import math
+import numbers
 
 import numba as nb
 import numpy as np
@@ -22,6 +24,41 @@ from multirotor_gym.physics.state import N_BODY
 from multirotor_gym.physics.trim import hover_speed_estimate
 from multirotor_gym.vehicles import get_vehicle
 from multirotor_gym.vehicles.spec import VehicleSpec
+
+
+#: Allowed ranges of the env arguments (checked at construction).
+CONTROL_HZ_RANGE = (1.0, 1000.0)  # Hz
+PHYSICS_HZ_RANGE = (50.0, 20000.0)  # Hz: RK4 needs a step well below the motors' ~20-70 ms time constants
+MAX_NUM_ENVS = 1 << 20
+
+
+def check_number(name: str, value, low: float, high: float, unit: str = "", low_open: bool = False) -> float:
+    """``value`` as a float if it is a real number (not a bool) in [low, high]
+    (or (low, high] with ``low_open``); else ValueError naming ``name`` and the range."""
+    interval = f"{'(' if low_open else '['}{low:g}, {high:g}]{' ' + unit if unit else ''}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a number in {interval}, got {type(value).__name__} {value!r}")
+    x = float(value)
+    if not (math.isfinite(x) and (x > low if low_open else x >= low) and x <= high):
+        raise ValueError(f"{name} must be a number in {interval}, got {value!r}")
+    return x
+
+
+def check_rates(control_hz, physics_hz) -> tuple[float, float]:
+    """(control_hz, physics_hz) as floats, each in its range and physics an integer multiple of control."""
+    control_hz = check_number("control_hz", control_hz, *CONTROL_HZ_RANGE, "Hz")
+    physics_hz = check_number("physics_hz", physics_hz, *PHYSICS_HZ_RANGE, "Hz")
+    ratio = physics_hz / control_hz
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(f"physics_hz ({physics_hz:g}) must be an integer multiple (>= 1) of control_hz ({control_hz:g})")
+    return control_hz, physics_hz
+
+
+def check_num_envs(num_envs) -> int:
+    """``num_envs`` as an int in [1, MAX_NUM_ENVS] (not a bool); else ValueError."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or not 1 <= num_envs <= MAX_NUM_ENVS:
+        raise ValueError(f"num_envs must be an integer in [1, {MAX_NUM_ENVS}], got {num_envs!r}")
+    return int(num_envs)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -68,34 +105,31 @@ class BatchedSimulation:
         model: "model1" | "model2" | "model3".
         control_hz: rate of `step` calls [Hz]; physics_hz: RK4 rate [Hz]
             (must be an integer multiple of control_hz).
-        wind: a `multirotor_gym.wind` model or None.
+        wind: a `multirotor_gym.wind` model or None (the simulation steps its own deep
+            copy, in ``self.wind``; the instance given is not touched).
         randomize: see `Randomization.from_arg`.
     """
 
     def __init__(self, vehicle="quad_x", num_envs: int = 1, model: str = "model1", control_hz: float = 100.0,
                  physics_hz: float = 500.0, wind=None, randomize=None) -> None:
+        num_envs = check_num_envs(num_envs)
+        control_hz, physics_hz = check_rates(control_hz, physics_hz)
+        ratio = physics_hz / control_hz
         self.spec: VehicleSpec = get_vehicle(vehicle)
         self.model = check_model(model)
-        for name, value in (("control_hz", control_hz), ("physics_hz", physics_hz)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        ratio = physics_hz / control_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise ValueError(
-                f"physics_hz ({physics_hz}) must be an integer multiple (>= 1) of control_hz ({control_hz})"
-            )
-        if not (isinstance(num_envs, (int, np.integer)) and num_envs >= 1):
-            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
         self.control_dt = 1.0 / control_hz
         self.substeps = int(round(ratio))
         self.physics_dt = self.control_dt / self.substeps
         self.randomization = Randomization.from_arg(randomize)
-        self.wind = wind
+        # The simulation owns its wind: a model holds per-env state (B realisations and
+        # the streams it draws from), so one instance given to two envs would be
+        # re-reset by the second and then serve both. The caller's instance is left as it was.
+        self.wind = copy.deepcopy(wind) if wind is not None else None
         self.random = BatchRandom(self.num_envs)
-        if wind is not None:
+        if self.wind is not None:
             # Per-env streams: each env's turbulence depends only on its own seed.
-            wind.reset(self.num_envs, self.random)
+            self.wind.reset(self.num_envs, self.random)
 
         n, B = self.spec.num_rotors, self.num_envs
         self.num_rotors = n

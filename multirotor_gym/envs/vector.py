@@ -20,6 +20,12 @@ from gymnasium.vector.utils import batch_space
 from multirotor_gym.envs.core import EpisodeBatch, Task
 
 
+def check_seed(seed, name: str) -> int:
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"{name} must be an integer >= 0 (or None), got {seed!r}")
+    return int(seed)
+
+
 class MultirotorVectorEnv(VectorEnv):
     """Batched environment over a `Task`; keyword arguments as for `MultirotorEnv`."""
 
@@ -30,7 +36,7 @@ class MultirotorVectorEnv(VectorEnv):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}")
         self.batch = EpisodeBatch(self.task_class, num_envs, **kwargs)
-        self.num_envs = int(num_envs)
+        self.num_envs = self.batch.sim.num_envs
         self.render_mode = render_mode
         n = self.batch.num_rotors
         self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
@@ -43,11 +49,18 @@ class MultirotorVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple, np.ndarray)) else [seed + i for i in range(self.num_envs)]
-            if len(seeds) != self.num_envs:
-                raise ValueError(f"seed list must have {self.num_envs} entries, got {len(seeds)}")
+            # Every seed is checked before any env is reseeded: a rejected call changes nothing.
+            if isinstance(seed, (list, tuple, np.ndarray)):
+                seeds = list(seed)
+                if len(seeds) != self.num_envs:
+                    raise ValueError(f"seed list must have {self.num_envs} entries (one per env), got {len(seeds)}")
+                for i, s in enumerate(seeds):
+                    if s is not None:
+                        check_seed(s, f"seed[{i}]")
+            else:
+                seeds = [check_seed(seed, "seed") + i for i in range(self.num_envs)]
             for i, s in enumerate(seeds):
-                self.batch.sim.random.seed(i, s)
+                self.batch.sim.random.seed(i, None if s is None else int(s))
         self.batch.reset(np.arange(self.num_envs))
         self._started = True
         return self.batch.observation(), self.batch.info()
@@ -69,7 +82,9 @@ class MultirotorVectorEnv(VectorEnv):
             info["final_info"] = final_info
             info["_final_info"] = terminated | truncated
             self.batch.reset(done)
-            obs = self.batch.observation()
+            # Only the reset envs are observed again: a fresh observation of every env
+            # would draw observation noise from the streams of envs that did not reset.
+            obs[done] = self.batch.observation(done)
             info_new = self.batch.info()
             for k, v in info_new.items():
                 info[k][done] = v[done]

@@ -14,10 +14,11 @@ Reward (ours): the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the curren
 waypoint, with the position and precision bonuses on the course left (distance
 to the current waypoint plus the legs after it) rather than on the distance to
 the current waypoint alone, plus ``progress`` (+10 per metre by which the course
-left shrank in the step) and ``waypoint`` (+10 each time one is reached); the
-velocity weight is 0.02. With bonuses on the distance to the current waypoint,
-reaching one cost more bonus (the target jumps 3-5 m away) than it paid, and
-PPO learnt to hover 1.2 m short of the first waypoint.
+left shrank in the step; a step's loss is capped at 0.5 m, 50 m/s at 100 Hz) and
+``waypoint`` (+10 each time one is reached); the velocity weight is 0.02. With
+bonuses on the distance to the current waypoint, reaching one cost more bonus
+(the target jumps 3-5 m away) than it paid, and PPO learnt to hover 1.2 m short
+of the first waypoint.
 Success: every waypoint reached, and at the final step within 0.3 m of the
 last with the heading within 5 deg of the heading reference (north, the yaw of
 `reference()` and of the reward's heading term).
@@ -25,11 +26,17 @@ last with the heading within 5 deg of the heading reference (north, the yaw of
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
-from multirotor_gym.envs.core import Task, initial_state_near_hover
+from multirotor_gym.envs.core import Task, check_number, initial_state_near_hover
 from multirotor_gym.envs.vector import MultirotorVectorEnv
+
+
+#: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
+PROGRESS_LOSS_CAP = 0.5
 
 
 class WaypointTask(Task):
@@ -42,15 +49,14 @@ class WaypointTask(Task):
 
     def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
         super().__init__(sim, **options)
-        if not (isinstance(num_waypoints, int) and 1 <= num_waypoints <= 50):
+        if isinstance(num_waypoints, bool) or not isinstance(num_waypoints, numbers.Integral) \
+                or not 1 <= num_waypoints <= 50:
             raise ValueError(f"num_waypoints must be an integer in [1, 50], got {num_waypoints!r}")
-        if not (isinstance(lookahead, int) and 0 <= lookahead <= 10):
+        if isinstance(lookahead, bool) or not isinstance(lookahead, numbers.Integral) or not 0 <= lookahead <= 10:
             raise ValueError(f"lookahead must be an integer in [0, 10], got {lookahead!r}")
-        if not (isinstance(reach_radius, (int, float)) and 0.05 <= reach_radius <= 5.0):
-            raise ValueError(f"reach_radius must be in [0.05, 5] m, got {reach_radius!r}")
-        self.num_waypoints = num_waypoints
-        self.lookahead = lookahead
-        self.reach_radius = float(reach_radius)
+        self.reach_radius = check_number("reach_radius", reach_radius, 0.05, 5.0, "m")
+        self.num_waypoints = int(num_waypoints)
+        self.lookahead = int(lookahead)
         self.extra_obs_dim = 3 * lookahead
         B = sim.num_envs
         self.waypoints = np.zeros((B, num_waypoints, 3))
@@ -113,7 +119,9 @@ class WaypointTask(Task):
         return self.to_observation_frame(offsets).reshape(self.sim.num_envs, -1)
 
     def reward_terms(self):
-        return {"waypoint": self._reached, "progress": self._progress}
+        # A step's lost progress is capped at PROGRESS_LOSS_CAP (m): at 100 Hz that is 50 m/s
+        # away from the course, so the cap only binds at low control rates or near divergence.
+        return {"waypoint": self._reached, "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP)}
 
     def success(self, error, rate):
         return (self.current >= self.num_waypoints) & (error < self.reach_radius) & self.heading_held()

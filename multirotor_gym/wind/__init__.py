@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numbers
 
-from multirotor_gym.wind.base import FOOT, KNOT, WindModel, WindNotResetError, WindSum, check_real
+from multirotor_gym.wind.base import FOOT, KNOT, MAX_WIND_SPEED, WindModel, WindNotResetError, WindSum, check_real
 from multirotor_gym.wind.constant import ConstantWind, NoWind, wind_velocity
 from multirotor_gym.wind.dryden import (
     DRYDEN_W20,
@@ -80,7 +80,7 @@ def make_wind(arg: WindModel | str | float | None) -> WindModel:
 
     * None or "none": `NoWind`.
     * a `WindModel`: returned as is.
-    * a real number >= 0: `ConstantWind` of that speed [m/s] from a random
+    * a real number in [0, `MAX_WIND_SPEED`]: `ConstantWind` of that speed [m/s] from a random
       direction per env (horizontal).
     * "light" | "moderate" | "severe": `wind_from_severity` at 1/3, 2/3, 1.
     """
@@ -98,7 +98,8 @@ def make_wind(arg: WindModel | str | float | None) -> WindModel:
             return wind_from_severity(SEVERITY_LEVELS[key])
         raise ValueError(f"unknown wind {arg!r}; valid: {valid}")
     if isinstance(arg, numbers.Real) and not isinstance(arg, bool):
-        return ConstantWind(speed=check_real("wind speed", arg, low=0.0, unit="m/s"), random_direction=True)
+        return ConstantWind(speed=check_real("wind speed", arg, low=0.0, high=MAX_WIND_SPEED, unit="m/s"),
+                            random_direction=True)
     raise TypeError(f"wind must be {valid}; got {type(arg).__name__}")
 
 
@@ -106,6 +107,7 @@ __all__ = [
     "DRYDEN_W20",
     "FOOT",
     "KNOT",
+    "MAX_WIND_SPEED",
     "SEVERITY_LEVELS",
     "ConstantWind",
     "DrydenTurbulence",

@@ -28,6 +28,9 @@ FloatArray = NDArray[np.float64]
 FOOT = 0.3048
 #: Metres per second per knot (exact: 1852 m / 3600 s).
 KNOT = 1852.0 / 3600.0
+#: Largest wind speed [m/s] any model accepts (mean wind, gust, W20, |velocity|): a
+#: storm (78 kt), far beyond what a small multirotor flies in; larger is taken as a mistake.
+MAX_WIND_SPEED = 40.0
 
 
 class WindNotResetError(RuntimeError, ValueError):
@@ -61,8 +64,8 @@ def check_real(name: str, value: object, *, low: float | None = None, high: floa
     return x
 
 
-def check_vector3(name: str, value: ArrayLike, unit: str = "m/s") -> FloatArray:
-    """A finite float64 vector of shape (3,) (a new array)."""
+def check_vector3(name: str, value: ArrayLike, unit: str = "m/s", max_norm: float | None = None) -> FloatArray:
+    """A finite float64 vector of shape (3,) (a new array), of norm <= ``max_norm`` if given."""
     try:
         arr = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):
@@ -71,6 +74,9 @@ def check_vector3(name: str, value: ArrayLike, unit: str = "m/s") -> FloatArray:
         raise ValueError(f"{name} must have shape (3,) (north, east, down) [{unit}], got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if max_norm is not None and float(np.linalg.norm(arr)) > max_norm:
+        raise ValueError(f"{name} must have a magnitude in [0, {max_norm:g}] [{unit}], got {arr.tolist()} "
+                         f"(magnitude {float(np.linalg.norm(arr)):.4g})")
     return arr
 
 

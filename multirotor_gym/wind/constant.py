@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from multirotor_gym.wind.base import FloatArray, WindModel, check_real, check_vector3
+from multirotor_gym.wind.base import MAX_WIND_SPEED, FloatArray, WindModel, check_real, check_vector3
 from multirotor_gym.wind.heading import random_headings, rotate_horizontal
 
 
@@ -71,9 +71,9 @@ class ConstantWind(WindModel):
         if velocity is not None:
             if direction_deg is not None:
                 raise ValueError("direction_deg goes with speed=, not with velocity=")
-            base = check_vector3("velocity", velocity)
+            base = check_vector3("velocity", velocity, max_norm=MAX_WIND_SPEED)
         else:
-            s = check_real("speed", speed, low=0.0, unit="m/s")
+            s = check_real("speed", speed, low=0.0, high=MAX_WIND_SPEED, unit="m/s")
             if random_direction and direction_deg is not None:
                 raise ValueError("direction_deg must be left out when random_direction=True")
             d = 0.0 if direction_deg is None else check_real("direction_deg", direction_deg, unit="deg")

@@ -83,6 +83,7 @@ from numpy.typing import ArrayLike, NDArray
 from multirotor_gym.wind.base import (
     FOOT,
     KNOT,
+    MAX_WIND_SPEED,
     FloatArray,
     WindModel,
     airspeed,
@@ -109,12 +110,13 @@ def dryden_w20(severity: str | float) -> float:
     if isinstance(severity, str):
         key = severity.strip().lower()
         if key not in DRYDEN_W20:
-            raise ValueError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 >= 0 in m/s, got {severity!r}")
+            raise ValueError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, "
+                             f"got {severity!r}")
         return DRYDEN_W20[key]
     if isinstance(severity, bool) or not isinstance(severity, numbers.Real):
-        raise TypeError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 >= 0 in m/s, "
+        raise TypeError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, "
                         f"got {type(severity).__name__}")
-    return check_real("severity (W20)", severity, low=0.0, unit="m/s")
+    return check_real("severity (W20)", severity, low=0.0, high=MAX_WIND_SPEED, unit="m/s")
 
 
 def _clipped_feet(altitude_m: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -288,8 +290,10 @@ class DrydenTurbulence(WindModel):
     def __init__(self, severity: str | float = "light", mean_wind: ArrayLike | None = None,
                  min_airspeed: float = 1.0) -> None:
         self.w20: float = dryden_w20(severity)
-        self.mean_wind: FloatArray = np.zeros(3) if mean_wind is None else check_vector3("mean_wind", mean_wind)
-        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True, unit="m/s")
+        self.mean_wind: FloatArray = (np.zeros(3) if mean_wind is None
+                                      else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED))
+        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True,
+                                              high=MAX_WIND_SPEED, unit="m/s")
         horiz = float(np.hypot(self.mean_wind[0], self.mean_wind[1]))
         if horiz > 1e-9:
             self._cos_chi, self._sin_chi = self.mean_wind[0] / horiz, self.mean_wind[1] / horiz

@@ -23,8 +23,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from multirotor_gym.wind.base import FloatArray, WindModel, airspeed, check_real, check_vector3
+from multirotor_gym.wind.base import MAX_WIND_SPEED, FloatArray, WindModel, airspeed, check_real, check_vector3
 from multirotor_gym.wind.heading import random_headings, rotate_horizontal
+
+
+#: Longest gust build-up [m] and latest start [s] accepted.
+MAX_GUST_LENGTH = 10000.0
+MAX_START_TIME = 86400.0
 
 
 def one_cosine(x: ArrayLike, length: float) -> FloatArray:
@@ -61,14 +66,16 @@ class OneCosineGust(WindModel):
         mean_wind: ArrayLike | None = None,
         min_airspeed: float = 1.0,
     ) -> None:
-        self.amplitude: FloatArray = check_vector3("amplitude", amplitude)
-        self.length: float = check_real("length", length, low=0.0, low_open=True, unit="m")
-        self.start_time: float = check_real("start_time", start_time, low=0.0, unit="s")
+        self.amplitude: FloatArray = check_vector3("amplitude", amplitude, max_norm=MAX_WIND_SPEED)
+        self.length: float = check_real("length", length, low=0.0, low_open=True, high=MAX_GUST_LENGTH, unit="m")
+        self.start_time: float = check_real("start_time", start_time, low=0.0, high=MAX_START_TIME, unit="s")
         if not isinstance(randomize, (bool, np.bool_)):
             raise TypeError(f"randomize must be a bool, got {type(randomize).__name__}")
         self.randomize = bool(randomize)
-        self.mean_wind: FloatArray = np.zeros(3) if mean_wind is None else check_vector3("mean_wind", mean_wind)
-        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True, unit="m/s")
+        self.mean_wind: FloatArray = (np.zeros(3) if mean_wind is None
+                                      else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED))
+        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True,
+                                              high=MAX_WIND_SPEED, unit="m/s")
         self._t: FloatArray = np.empty(0)
         self._x: FloatArray = np.empty(0)
         self._t0: FloatArray = np.empty(0)
