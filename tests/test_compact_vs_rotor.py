@@ -9,10 +9,12 @@ random states span the paper's Table 2 test ranges.
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
-from multirotor_gym import RotorCoefficients, get_vehicle
+from multirotor_gym import COEFFICIENT_NAMES, RotorCoefficients, get_vehicle
 from multirotor_gym.physics import compact_regressors, compact_wrench, rotor_wrench
 from multirotor_gym.physics.compact import check_assumption4
 from multirotor_gym.physics.models import MODELS
@@ -49,10 +51,54 @@ def random_case(spec, rng, batch=400):
     return v_air, omega, rotor_speed, rotor_accel
 
 
+# Coefficients that set the hover margin (thrust and torque at rest, zero airspeed)
+# are drawn around physical values, so that every random vehicle still passes
+# VehicleSpec's hover check (worst corner: T/W 1.59 on quad_x, tested below);
+# all others span +-0.1 with either sign. Every coefficient is still drawn
+# independently, so a swapped or mis-signed one shows.
+HOVER_RANGES = {
+    "CT0": (0.01, 0.05),
+    "CTmu0": (-0.05, 0.05),
+    "CQ0": (5e-4, 2.5e-3),
+    "CQmu0": (-5e-3, 5e-3),
+    "CQmu02": (-5e-3, 5e-3),
+}
+
+
 def random_coefficients(rng):
-    values = rng.uniform(-0.1, 0.1, 23)
-    values[4] = rng.uniform(0.005, 0.05)  # CT0 must stay positive
-    return RotorCoefficients.from_array(values)
+    values = dict(zip(COEFFICIENT_NAMES, rng.uniform(-0.1, 0.1, len(COEFFICIENT_NAMES))))
+    for name, (low, high) in HOVER_RANGES.items():
+        values[name] = rng.uniform(low, high)
+    return RotorCoefficients(**values)
+
+
+def case_seed(*key) -> int:
+    """A seed that is the same in every process (unlike hash(), salted by PYTHONHASHSEED)."""
+    return zlib.crc32("/".join(map(str, key)).encode())
+
+
+def test_case_seeds_are_stable_and_distinct():
+    # Pinned values: the same in every process and on every run, so a failure
+    # message's seed replays the failing case.
+    assert case_seed("quad_plus", "model1") == 1614301335
+    assert case_seed("octo", "model3") == 750966240
+    seeds = {case_seed(name, model) for name in vehicles() for model in MODELS}
+    assert len(seeds) == len(vehicles()) * len(MODELS)
+
+
+def test_random_coefficients_always_make_valid_vehicles():
+    """The worst corner of HOVER_RANGES (least thrust, most torque) still hovers on
+    every vehicle here, so no seed can draw a vehicle that VehicleSpec refuses."""
+    worst_corner = dict(CT0=0.01, CTmu0=0.05, CQ0=2.5e-3, CQmu0=5e-3, CQmu02=-5e-3)
+    assert set(worst_corner) == set(HOVER_RANGES)
+    for name, spec in vehicles().items():
+        weak = spec.replace(coefficients=spec.coefficients.replace(**worst_corner))
+        assert weak.thrust_to_weight > 1.5, name
+
+
+def worst(err):
+    k = int(np.argmax(err))
+    return f"max relative error {err[k]:.3g} at row {k}"
 
 
 def relative_error(a, b):
@@ -62,9 +108,10 @@ def relative_error(a, b):
 @pytest.mark.parametrize("name", list(vehicles()))
 @pytest.mark.parametrize("model", MODELS)
 def test_compact_equals_rotor_sum(name, model):
-    rng = np.random.default_rng(abs(hash((name, model))) % 2**32)
+    seed = case_seed(name, model)
+    rng = np.random.default_rng(seed)
     base = vehicles()[name]
-    for _ in range(3):
+    for draw in range(3):
         spec = base.replace(
             coefficients=random_coefficients(rng),
             drag_area=rng.uniform(0, 0.05, 3),
@@ -74,8 +121,10 @@ def test_compact_equals_rotor_sum(name, model):
         case = random_case(spec, rng)
         f_rotor, m_rotor = rotor_wrench(spec, *case, model=model)
         f_compact, m_compact = compact_wrench(spec, *case, model=model)
-        assert relative_error(f_compact, f_rotor).max() < 1e-10
-        assert relative_error(m_compact, m_rotor).max() < 1e-10
+        replay = f"{name}, {model}: seed {seed} (np.random.default_rng({seed})), draw {draw}"
+        err_f, err_m = relative_error(f_compact, f_rotor), relative_error(m_compact, m_rotor)
+        assert err_f.max() < 1e-10, f"force, {replay}: {worst(err_f)}"
+        assert err_m.max() < 1e-10, f"moment, {replay}: {worst(err_m)}"
 
 
 def test_models_differ_where_documented():
@@ -97,18 +146,20 @@ def test_regressors_reproduce_rotor_sum():
     """H @ theta (Eq. 44) is the rotor-derived wrench for any coefficient set theta:
     rotor sum minus the gyroscopic terms J_z [q delta_r, -p delta_r, 0] of Eq. 31d-e."""
     spec = get_vehicle("hex").replace(drag_area=np.zeros(3))
-    rng = np.random.default_rng(3)
+    seed = 3
+    rng = np.random.default_rng(seed)
     v_air, omega, rotor_speed, _ = random_case(spec, rng, batch=20)
     H = compact_regressors(spec, v_air, omega, rotor_speed)
     assert H.shape == (20, 6, 23)
     delta_r = -(rotor_speed * spec.spin_directions).sum(-1)
     gyro = spec.spin_inertia * np.stack([omega[:, 1] * delta_r, -omega[:, 0] * delta_r, 0 * delta_r], -1)
-    for _ in range(3):
+    for draw in range(3):
         coeffs = random_coefficients(rng)
         force, moment = rotor_wrench(spec.replace(coefficients=coeffs), v_air, omega, rotor_speed,
                                      np.zeros_like(rotor_speed))
         expected = np.concatenate([force, moment - gyro], axis=-1)
-        assert relative_error(H @ coeffs.to_array(), expected).max() < 1e-10
+        err = relative_error(H @ coeffs.to_array(), expected)
+        assert err.max() < 1e-10, f"seed {seed}, draw {draw}: {worst(err)}"
 
 
 def test_batch_axes_broadcast():

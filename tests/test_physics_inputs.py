@@ -55,7 +55,9 @@ def test_step_does_not_modify_its_input(spec):
     before = x.copy()
     out = step(spec, x, np.full(4, 12.0), 0.002, substeps=5)
     np.testing.assert_array_equal(x, before)
-    assert not np.array_equal(out, before)
+    # 12 V is above every rotor's hover voltage (about 7.85 V): the step really ran.
+    assert np.all(trim(spec).voltage < 12.0)
+    assert np.all(out[13:] > before[13:] + 1.0)
 
 
 def test_voltage_is_clipped_and_rotors_do_not_reverse(spec):
@@ -67,6 +69,8 @@ def test_voltage_is_clipped_and_rotors_do_not_reverse(spec):
     for _ in range(100):  # 2 s at zero volts while falling: rotors spin down, never below 0
         low = step(spec, low, np.zeros(4), 0.002, substeps=10)
         assert np.all(low[13:] >= 0.0)
+    assert low[5] > 10.0  # falling (body w, down) ...
+    assert np.all(low[13:] < 0.5 * x[13:])  # ... with the rotors well below hover speed (windmilling)
 
 
 def test_divergence_returns_non_finite_not_an_exception(spec):
@@ -74,5 +78,8 @@ def test_divergence_returns_non_finite_not_an_exception(spec):
     x[10:13] = 1e200  # absurd rates overflow during the step
     out = step(spec, x, np.full(4, 8.0), 0.002)
     assert not np.all(np.isfinite(out))
-    d = state_derivative(spec, trim(spec).state, np.full(4, 8.0))
-    assert d.shape == (17,) and np.all(np.isfinite(d))
+    # The same state at its trim voltages is an equilibrium: every derivative ~ 0.
+    hover = trim(spec)
+    d = state_derivative(spec, hover.state, hover.voltage)
+    assert d.shape == (17,)
+    np.testing.assert_allclose(d, 0.0, atol=1e-9)

@@ -12,6 +12,7 @@ from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 
 from multirotor_gym import get_vehicle
+from multirotor_gym.vehicles import RotorRig
 from multirotor_gym.physics.state import euler_to_quat, make_state
 from multirotor_gym.rendering import CCW_COLOR, CW_COLOR, HumanWindow, MultirotorRenderer, plot_episode
 
@@ -61,7 +62,7 @@ def test_render_shape_content_and_spin_colours(name, camera, size):
 
 def test_spin_colour_follows_spin_direction():
     spec = get_vehicle("quad_x")
-    all_cw = spec.replace(spin_directions=np.ones(spec.num_rotors))
+    all_cw = RotorRig.from_spec(spec, spin_directions=np.ones(spec.num_rotors))
     frame = MultirotorRenderer(all_cw, legend=False).render(_hover_state(all_cw))
     assert _count_color(frame, CW_COLOR) >= 3
     assert _count_color(frame, CCW_COLOR) == 0
@@ -139,20 +140,20 @@ def test_optional_overlays_change_frame():
     assert renderer.render(state, trail=np.zeros((0, 3))).shape == bare.shape
 
 
-def test_render_is_fast_enough():
+def test_render_reuses_its_figure():
+    """Frames update one figure in place (what makes rendering fast; its speed is
+    measured by the benchmark script, not here): the figure and its artists are the
+    same objects after ten frames, and the frames differ where the state does."""
     spec = get_vehicle("quad_x")
     renderer = MultirotorRenderer(spec)
-    state = _hover_state(spec, roll=0.2)
     trail = np.zeros((100, 3))
-    renderer.render(state, trail=trail)
-    import time
-
-    t0 = time.perf_counter()
+    first = renderer.render(_hover_state(spec, roll=0.2), trail=trail)
+    fig, artists = renderer.fig, [id(a) for a in renderer.fig.get_children()]
     for k in range(10):
-        renderer.render(state, trail=trail, text=f"t = {k}")
-    per_frame = (time.perf_counter() - t0) / 10
-    # Loose bound (target ~30 ms on 2 cores): catches rebuilding the figure per frame.
-    assert per_frame < 0.25
+        frame = renderer.render(_hover_state(spec, roll=0.2 + 0.05 * k), trail=trail, text=f"t = {k}")
+    assert renderer.fig is fig
+    assert [id(a) for a in renderer.fig.get_children()] == artists
+    assert frame.shape == first.shape and np.any(frame != first)
 
 
 def test_bad_inputs_raise_clear_errors():

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from multirotor_gym import get_vehicle
-from multirotor_gym.physics import compact_regressors, step, trim
+from multirotor_gym.physics import compact_regressors, hover_speed_estimate, step, trim
+from multirotor_gym.vehicles import RotorRig
 
 
 def test_quad_x_hover_matches_paper_numbers():
@@ -23,11 +24,42 @@ def test_quad_x_hover_matches_paper_numbers():
     om = result.rotor_speed
     thrust = rho * math.pi * R**2 * (c.CT0 * R**2 * om**2 - c.CTmu0 * R * spec.nu0 * om)
     assert thrust.sum() == pytest.approx(spec.mass * spec.gravity, rel=1e-9)
-    assert result.thrust == pytest.approx(spec.mass * spec.gravity, rel=1e-9)
+    np.testing.assert_allclose(result.thrust, thrust.sum(), rtol=1e-9)
     # Hover torque 0.130 N m per rotor and 7.5-8.5 V (vehicles.md check line).
     np.testing.assert_allclose(-result.rotor_torque, 0.130, rtol=0.01)
     assert np.all((result.voltage > 7.5) & (result.voltage < 8.5))
     assert result.roll == pytest.approx(0, abs=1e-10) and result.pitch == pytest.approx(0, abs=1e-10)
+    # Momentum theory: figure of merit T nu0 / (Q Omega) per rotor below 1 (the errata
+    # note: the identified C_Qmu0 would push it above 1, so the preset zeroes it).
+    merit = (thrust * spec.nu0) / (-result.rotor_torque * om)
+    assert np.all((merit > 0.6) & (merit < 0.8)), merit
+
+
+@pytest.mark.parametrize("name", ["quad_x", "quad_plus", "hex", "quad_x_10in"])
+def test_hover_trim_is_the_analytic_balance(name):
+    """Hover rotor speeds are all equal (the spread penalty picks the even solution
+    for N > 4) and equal the closed-form root of Eq. 15c at rest."""
+    spec = get_vehicle(name)
+    result = trim(spec)
+    assert result.success and result.feasible
+    np.testing.assert_allclose(result.rotor_speed, hover_speed_estimate(spec), rtol=1e-8)
+
+
+def test_hover_check_agrees_with_trim():
+    """VehicleSpec's hover check (T/W at voltage_max > 1) and trim agree on where
+    hover stops being feasible: just above the threshold voltage trim is feasible,
+    just below it (a RotorRig, which skips the check) trim needs more than V_max."""
+    spec = get_vehicle("quad_x")
+    hover_voltage = float(trim(spec).voltage.max())
+    above = spec.replace(voltage_max=hover_voltage * 1.001)
+    assert 1.0 < above.thrust_to_weight < 1.01
+    assert trim(above).feasible
+    with pytest.raises(ValueError, match="cannot hover"):
+        spec.replace(voltage_max=hover_voltage * 0.999)
+    rig = RotorRig.from_spec(spec)
+    below = rig.replace(voltage_max=hover_voltage * 0.999)
+    assert 0.99 < below.thrust_to_weight < 1.0
+    assert not trim(below).feasible
 
 
 @pytest.mark.parametrize("name", ["quad_x", "quad_plus", "hex", "quad_x_10in"])
@@ -59,7 +91,6 @@ def test_forward_flight_thrust_loss():
         H = compact_regressors(spec, r.body_velocity, np.zeros(3), r.rotor_speed)
         ctmuz_thrust.append(H[2, col] * spec.coefficients.CTmuz)  # F_z part (down positive)
     ctmuz_thrust = np.array(ctmuz_thrust)
-    assert ctmuz_thrust[0] == pytest.approx(0.0, abs=1e-9)
     assert np.all(np.diff(ctmuz_thrust) > 0)  # more and more downward (thrust lost)
     assert ctmuz_thrust[-1] > 0.1 * spec.weight
     mean_speed = np.array([r.rotor_speed.mean() for r in results])

@@ -8,12 +8,13 @@ from multirotor_gym.vehicles.presets import (
     regular_layout,
     table9_coefficients,
 )
-from multirotor_gym.vehicles.spec import VehicleSpec
+from multirotor_gym.vehicles.spec import RotorRig, VehicleSpec
 
 __all__ = [
     "COEFFICIENT_NAMES",
     "DEFAULT_VEHICLE",
     "RotorCoefficients",
+    "RotorRig",
     "VehicleSpec",
     "get_vehicle",
     "list_vehicles",

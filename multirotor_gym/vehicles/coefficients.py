@@ -26,7 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -38,6 +38,9 @@ COEFFICIENT_NAMES: tuple[str, ...] = (
     "CQ0", "CQmu0", "CQmux", "CQmuz", "CQmu02", "CQmux2", "CQmuz2",
     "CQmu0mux", "CQmu0muz", "CQmuxmuz",
 )
+
+
+_REQUIRED: Any = None  # no default: a coefficient left out is an error, not 0
 
 
 @dataclass(frozen=True)
@@ -54,42 +57,55 @@ class RotorCoefficients:
     Torque (Eq. 13d): ``CQ0`` (profile), ``CQmu0``, ``CQmux``, ``CQmuz`` (first
     order), ``CQmu02``, ``CQmux2``, ``CQmuz2``, ``CQmu0mux``, ``CQmu0muz``,
     ``CQmuxmuz`` (second order).
+
+    All 23 are required (keyword arguments; 0.0 for a term a rotor does not have):
+    a coefficient left out raises instead of silently becoming 0. Each must be a
+    finite real number (not a bool or a string); ``CT0`` > 0 (a rotor at rest
+    in still air makes thrust) and ``CQ0`` >= 0 (profile torque brakes the rotor).
     """
 
-    CHmux: float = 0.0
-    CHmu0mux: float = 0.0
-    CHmux2: float = 0.0
-    CHmuxmuz: float = 0.0
-    CT0: float = 0.0
-    CTmu0: float = 0.0
-    CTmux: float = 0.0
-    CTmux2: float = 0.0
-    CTmuz: float = 0.0
-    CRmux: float = 0.0
-    CRmu0mux: float = 0.0
-    CRmux2: float = 0.0
-    CRmuxmuz: float = 0.0
-    CQ0: float = 0.0
-    CQmu0: float = 0.0
-    CQmux: float = 0.0
-    CQmuz: float = 0.0
-    CQmu02: float = 0.0
-    CQmux2: float = 0.0
-    CQmuz2: float = 0.0
-    CQmu0mux: float = 0.0
-    CQmu0muz: float = 0.0
-    CQmuxmuz: float = 0.0
+    CHmux: float = _REQUIRED
+    CHmu0mux: float = _REQUIRED
+    CHmux2: float = _REQUIRED
+    CHmuxmuz: float = _REQUIRED
+    CT0: float = _REQUIRED
+    CTmu0: float = _REQUIRED
+    CTmux: float = _REQUIRED
+    CTmux2: float = _REQUIRED
+    CTmuz: float = _REQUIRED
+    CRmux: float = _REQUIRED
+    CRmu0mux: float = _REQUIRED
+    CRmux2: float = _REQUIRED
+    CRmuxmuz: float = _REQUIRED
+    CQ0: float = _REQUIRED
+    CQmu0: float = _REQUIRED
+    CQmux: float = _REQUIRED
+    CQmuz: float = _REQUIRED
+    CQmu02: float = _REQUIRED
+    CQmux2: float = _REQUIRED
+    CQmuz2: float = _REQUIRED
+    CQmu0mux: float = _REQUIRED
+    CQmu0muz: float = _REQUIRED
+    CQmuxmuz: float = _REQUIRED
 
     def __post_init__(self) -> None:
+        missing = [name for name in COEFFICIENT_NAMES if getattr(self, name) is _REQUIRED]
+        if missing:
+            raise ValueError(
+                f"missing rotor coefficient(s) {missing}: all {len(COEFFICIENT_NAMES)} of Eq. 13 are required "
+                f"(write 0.0 for a term the rotor does not have)"
+            )
         for name in COEFFICIENT_NAMES:
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"rotor coefficient {name} must be a real number, got {value!r}")
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise TypeError(f"rotor coefficient {name} must be a real number, got {value!r} ({type(value).__name__})")
             if not math.isfinite(float(value)):
                 raise ValueError(f"rotor coefficient {name} must be finite, got {value!r}")
             object.__setattr__(self, name, float(value))
         if self.CT0 <= 0.0:
             raise ValueError(f"rotor coefficient CT0 must be > 0 (static thrust), got {self.CT0}")
+        if self.CQ0 < 0.0:
+            raise ValueError(f"rotor coefficient CQ0 must be >= 0 (profile torque brakes the rotor), got {self.CQ0}")
 
     # -- conversions -----------------------------------------------------
     def to_array(self) -> np.ndarray:
@@ -110,6 +126,9 @@ class RotorCoefficients:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, float]) -> "RotorCoefficients":
+        """From a name -> value mapping holding exactly the 23 names."""
+        if not isinstance(values, Mapping):
+            raise TypeError(f"rotor coefficients must be a mapping of name -> value, got {type(values).__name__}")
         unknown = sorted(set(values) - set(COEFFICIENT_NAMES))
         if unknown:
             raise ValueError(
@@ -151,11 +170,17 @@ class RotorCoefficients:
             cbar_d: mean profile drag coefficient at tau = sqrt(2)/2 [-].
             a: lift-curve slope [1/rad].
         """
+        args = dict(C_sigma=C_sigma, theta_0=theta_0, theta_tw=theta_tw, C_nux=C_nux, C_nuz=C_nuz,
+                    cbar_d=cbar_d, a=a)
+        for name, value in args.items():
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)):
+                raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
         for name, value in (("C_sigma", C_sigma), ("a", a)):
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0, got {value}")
-        for name, value in (("theta_0", theta_0), ("theta_tw", theta_tw), ("C_nux", C_nux),
-                            ("C_nuz", C_nuz), ("cbar_d", cbar_d)):
+        if not (math.isfinite(cbar_d) and cbar_d >= 0):
+            raise ValueError(f"cbar_d must be finite and >= 0 (profile drag), got {cbar_d}")
+        for name, value in (("theta_0", theta_0), ("theta_tw", theta_tw), ("C_nux", C_nux), ("C_nuz", C_nuz)):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value}")
         Ct1 = theta_0 / 3.0 + theta_tw / 4.0

@@ -6,13 +6,16 @@ public model file, [M] derived from cited numbers, [L] engineering estimate.
 
 from __future__ import annotations
 
+import difflib
 import math
+import os
 from typing import Callable
 
 import numpy as np
 
+from multirotor_gym.vehicles import validation as V
 from multirotor_gym.vehicles.coefficients import RotorCoefficients
-from multirotor_gym.vehicles.spec import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY, VehicleSpec
+from multirotor_gym.vehicles.spec import SEA_LEVEL_AIR_DENSITY, STANDARD_GRAVITY, RotorRig, VehicleSpec
 
 # Linear inflow slopes fitted to Eq. 10 over the Table 2 domain with the
 # intercept fixed at nu0 (vehicles.md) [M].
@@ -33,12 +36,15 @@ def regular_layout(
     theta_i from b1 towards b2), starting at ``first_angle_deg``; spins alternate
     starting with ``first_spin``. Hubs sit ``height`` above the CG (z_i = -h).
     """
+    if not isinstance(num_rotors, (int, np.integer)) or isinstance(num_rotors, bool):
+        raise TypeError(f"num_rotors must be an even integer >= 4, got {num_rotors!r} ({type(num_rotors).__name__})")
     if num_rotors < 4 or num_rotors % 2:
         raise ValueError(f"num_rotors must be an even number >= 4, got {num_rotors}")
-    if arm_length <= 0:
-        raise ValueError(f"arm_length must be > 0, got {arm_length}")
-    if first_spin not in (-1, 1):
-        raise ValueError(f"first_spin must be -1 or +1, got {first_spin}")
+    arm_length = V.real("arm_length", arm_length, "m", positive=True)
+    height = V.real("height", height, "m")
+    first_angle_deg = V.real("first_angle_deg", first_angle_deg, "deg")
+    if isinstance(first_spin, bool) or first_spin not in (-1, 1):
+        raise ValueError(f"first_spin must be -1 or +1, got {first_spin!r}")
     theta = np.deg2rad(first_angle_deg) + 2 * np.pi * np.arange(num_rotors) / num_rotors
     positions = np.stack(
         [arm_length * np.cos(theta), arm_length * np.sin(theta), np.full(num_rotors, -height)], axis=1
@@ -232,14 +238,29 @@ def list_vehicles() -> list[str]:
     return list(_PRESETS)
 
 
-def get_vehicle(name: str | VehicleSpec = DEFAULT_VEHICLE) -> VehicleSpec:
-    """A preset by name, a spec passed through, or a spec loaded from a ``.toml`` path."""
+def get_vehicle(name: str | os.PathLike | VehicleSpec = DEFAULT_VEHICLE) -> VehicleSpec:
+    """A preset by name, a spec passed through, or a spec loaded from a ``.toml`` path.
+
+    A `RotorRig` (test stand) is refused: it is not a flyable vehicle."""
+    if isinstance(name, RotorRig):
+        raise TypeError(
+            f"vehicle must be a flyable VehicleSpec, got a RotorRig ({name.name!r}, a test stand without the "
+            f"layout, spin-balance and hover checks)"
+        )
     if isinstance(name, VehicleSpec):
         return name
+    if isinstance(name, os.PathLike):
+        name = os.fspath(name)
     if not isinstance(name, str):
-        raise TypeError(f"vehicle must be a preset name, a VehicleSpec or a TOML path, got {type(name).__name__}")
+        raise TypeError(
+            f"vehicle must be a preset name, a VehicleSpec or a TOML path, got {type(name).__name__} {name!r}"
+        )
     if name in _PRESETS:
         return _PRESETS[name]()
-    if name.endswith(".toml"):
+    if name.lower().endswith(".toml"):
         return VehicleSpec.from_toml(name)
-    raise ValueError(f"unknown vehicle {name!r}; valid presets: {list_vehicles()} (or a path to a .toml file)")
+    close = difflib.get_close_matches(name, list_vehicles(), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise ValueError(
+        f"unknown vehicle {name!r}{hint}; valid presets: {list_vehicles()} (or a path to a .toml file)"
+    )

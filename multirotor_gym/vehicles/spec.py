@@ -8,6 +8,20 @@ clockwise seen from above, -1 counter-clockwise (errata note, Eq. 18).
 
 A spec is plain data: presets are instances of it, and a user's own vehicle is
 a TOML file (`VehicleSpec.from_toml` / `VehicleSpec.to_toml`).
+
+Construction validates (`multirotor_gym.vehicles.validation`), one line per
+failure naming the field and its allowed range:
+* every field: its type (a real number, not a string or a bool) and its
+  physical range (mass, radius, motor constants, densities > 0, ...);
+* inertia: symmetric, positive definite, triangle inequality (on the diagonal
+  and on the principal moments);
+* layout: an even number N >= 4 of distinct hubs surrounding the CG, spins
+  balanced (sum of sigma_i = 0, N/2 each way, so that rotor torques cancel at
+  hover);
+* hover: thrust at ``voltage_max`` and zero airspeed exceeds the weight
+  (`VehicleSpec.thrust_to_weight` > 1).
+`RotorRig` keeps the per-field checks and drops the last two, for an isolated
+rotor on a test stand or a deliberately unflyable fixture.
 """
 
 from __future__ import annotations
@@ -22,6 +36,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from multirotor_gym.vehicles import validation as V
 from multirotor_gym.vehicles.coefficients import COEFFICIENT_NAMES, RotorCoefficients
 
 if sys.version_info >= (3, 11):
@@ -33,34 +48,6 @@ STANDARD_GRAVITY = 9.80665  # m/s^2
 SEA_LEVEL_AIR_DENSITY = 1.225  # kg/m^3, ISA
 
 
-def _as_float(name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and out <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {out}")
-    if nonneg and out < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {out}")
-    return out
-
-
-def _as_array(name: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be an array of real numbers, got {value!r}") from None
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite everywhere, got {arr.tolist()}")
-    arr.setflags(write=False)
-    return arr
-
-
 @dataclass(frozen=True, eq=False)
 class VehicleSpec:
     """Physical description of a multirotor (SI units throughout).
@@ -68,15 +55,18 @@ class VehicleSpec:
     Attributes:
         mass: total mass m [kg], > 0.
         inertia: 3x3 inertia matrix about the CG in body axes [kg m^2]; symmetric
-            positive definite. It includes the rotors as rigid bodies; rotor spin
-            relative to the body is carried separately by `spin_inertia`.
+            positive definite, its moments obeying the triangle inequality
+            (Ixx + Iyy >= Izz and permutations, also for the principal moments).
+            It includes the rotors as rigid bodies; rotor spin relative to the
+            body is carried separately by `spin_inertia`.
         rotor_positions: (N, 3) hub positions p_i in the body frame [m] (Eq. 26).
         spin_directions: (N,) sigma_i in {-1, +1}; +1 spins about +b3 (clockwise
-            seen from above).
+            seen from above). N even, >= 4, half of each sign; hubs distinct and
+            surrounding the CG in the b1-b2 plane.
         rotor_radius: blade radius R [m], > 0.
-        blade_count: number of blades N_b per rotor (informational: the lumped
-            coefficients already contain it through C_sigma).
-        coefficients: the 23 nondimensional coefficients of Eq. 13.
+        blade_count: number of blades N_b per rotor, an integer >= 1
+            (informational: the lumped coefficients already contain it through C_sigma).
+        coefficients: the 23 nondimensional coefficients of Eq. 13 (all required).
         air_density: rho [kg/m^3], > 0.
         gravity: g [m/s^2], > 0.
         k_v: motor back-EMF constant [V s/rad] (Eq. 16a), > 0.
@@ -93,6 +83,10 @@ class VehicleSpec:
         rate_damping: airframe rotational damping [N m s/rad] per body axis,
             >= 0 (ours, Assumption 5): M_a = -rate_damping * omega.
         name: short identifier; description: free text (what is estimated).
+
+    Raises TypeError (wrong kind of value) or ValueError (out of range, see the
+    module docstring), including "cannot hover: thrust at V_max ... N < weight
+    ... N (T/W ...)" when ``voltage_max`` cannot spin the rotors fast enough.
     """
 
     mass: float
@@ -116,56 +110,50 @@ class VehicleSpec:
     description: str = ""
 
     def __post_init__(self) -> None:
+        self._check_parameters()
+        self._check_vehicle()
+        self._warn_overlap()
+
+    def _check_parameters(self) -> None:
+        """Types and physical ranges of every field (a `RotorRig` checks these too)."""
         s = object.__setattr__
-        s(self, "mass", _as_float("mass", self.mass, positive=True))
-        inertia = _as_array("inertia", self.inertia, (3, 3))
-        if not np.allclose(inertia, inertia.T, rtol=1e-9, atol=1e-12):
-            raise ValueError(f"inertia must be symmetric, got {inertia.tolist()}")
-        if np.any(np.diag(inertia) <= 0):
-            raise ValueError(f"inertia diagonal must be > 0, got {np.diag(inertia).tolist()}")
-        eig = np.linalg.eigvalsh(inertia)
-        if eig.min() <= 0:
-            raise ValueError(f"inertia must be positive definite, eigenvalues {eig.tolist()}")
+        s(self, "mass", V.real("mass", self.mass, "kg", positive=True))
+        inertia = V.real_array("inertia", self.inertia, (3, 3), "kg m^2")
+        V.check_inertia(inertia)
         s(self, "inertia", inertia)
-
-        positions = _as_array("rotor_positions", self.rotor_positions, (None, 3))
-        n = positions.shape[0]
-        if n < 1:
-            raise ValueError("rotor_positions must hold at least one rotor, got 0 rows")
+        positions = V.real_array("rotor_positions", self.rotor_positions, (None, 3), "m")
+        sigma = V.real_array("spin_directions", self.spin_directions, (None,), "")
+        V.check_rotor_arrays(positions, sigma)
         s(self, "rotor_positions", positions)
-        sigma = _as_array("spin_directions", self.spin_directions, (None,))
-        if sigma.shape[0] != n:
-            raise ValueError(
-                f"spin_directions has {sigma.shape[0]} entries but rotor_positions has {n} rotors"
-            )
-        if not np.all(np.isin(sigma, (-1.0, 1.0))):
-            raise ValueError(f"spin_directions must each be -1 or +1, got {sigma.tolist()}")
         s(self, "spin_directions", sigma)
-
-        s(self, "rotor_radius", _as_float("rotor_radius", self.rotor_radius, positive=True))
-        if isinstance(self.blade_count, bool) or int(self.blade_count) != self.blade_count or self.blade_count < 1:
-            raise ValueError(f"blade_count must be an integer >= 1, got {self.blade_count!r}")
-        s(self, "blade_count", int(self.blade_count))
+        s(self, "rotor_radius", V.real("rotor_radius", self.rotor_radius, "m", positive=True))
+        s(self, "blade_count", V.integer("blade_count", self.blade_count, 1))
         if not isinstance(self.coefficients, RotorCoefficients):
-            raise TypeError(f"coefficients must be a RotorCoefficients, got {type(self.coefficients).__name__}")
-        for name in ("air_density", "gravity", "k_v", "k_t", "R_m", "spin_inertia"):
-            s(self, name, _as_float(name, getattr(self, name), positive=True))
-        s(self, "voltage_min", _as_float("voltage_min", self.voltage_min, nonneg=True))
-        s(self, "voltage_max", _as_float("voltage_max", self.voltage_max, positive=True))
+            raise TypeError(
+                f"coefficients must be a RotorCoefficients (all 23 of Eq. 13), got {type(self.coefficients).__name__}"
+            )
+        for name, unit in (("air_density", "kg/m^3"), ("gravity", "m/s^2"), ("k_v", "V s/rad"),
+                           ("k_t", "N m/A"), ("R_m", "ohm"), ("spin_inertia", "kg m^2")):
+            s(self, name, V.real(name, getattr(self, name), unit, positive=True))
+        s(self, "voltage_min", V.real("voltage_min", self.voltage_min, "V", nonneg=True))
+        s(self, "voltage_max", V.real("voltage_max", self.voltage_max, "V", positive=True))
         if self.voltage_max <= self.voltage_min:
             raise ValueError(
-                f"voltage limits inverted: voltage_min={self.voltage_min} must be < voltage_max={self.voltage_max}"
+                f"voltage limits inverted: voltage_min={self.voltage_min} V must be < voltage_max={self.voltage_max} V"
             )
-        for name in ("drag_area", "rate_damping"):
-            arr = _as_array(name, getattr(self, name), (3,))
+        for name, unit in (("drag_area", "m^2"), ("rate_damping", "N m s/rad")):
+            arr = V.real_array(name, getattr(self, name), (3,), unit)
             if np.any(arr < 0):
-                raise ValueError(f"{name} must be >= 0 on every axis, got {arr.tolist()}")
+                raise ValueError(f"{name} must be >= 0 on every axis [{unit}], got {arr.tolist()}")
             s(self, name, arr)
-        s(self, "name", str(self.name))
-        s(self, "description", str(self.description))
+        s(self, "name", V.text("name", self.name))
+        s(self, "description", V.text("description", self.description))
 
+    def _warn_overlap(self) -> None:
         # Rotor disks that overlap in the b1-b2 plane interact aerodynamically in a
         # way the model does not represent (Assumption 6 only lumps it in).
+        positions = self.rotor_positions
+        n = positions.shape[0]
         if n > 1:
             d = np.linalg.norm(positions[:, None, :2] - positions[None, :, :2], axis=-1)
             d[np.diag_indices(n)] = np.inf
@@ -175,8 +163,21 @@ class VehicleSpec:
                     f"rotor disks {i} and {j} overlap: hub distance {d.min():.4f} m < 2 R = "
                     f"{2 * self.rotor_radius:.4f} m (rotor_positions / rotor_radius)",
                     UserWarning,
-                    stacklevel=3,
+                    stacklevel=4,
                 )
+
+    def _check_vehicle(self) -> None:
+        """What makes the parameters a flyable multirotor: rotor count and layout,
+        spin balance, and enough thrust at the maximum voltage to hover."""
+        V.check_layout(self.rotor_positions, self.spin_directions)
+        tw = self.thrust_to_weight
+        if not tw > 1.0:
+            raise ValueError(
+                f"cannot hover: thrust at V_max {self.max_thrust:.4g} N < weight {self.weight:.4g} N (T/W {tw:.3g}, "
+                f"must be > 1): voltage_max = {self.voltage_max:g} V spins each rotor to "
+                f"{self.max_rotor_speed:.4g} rad/s at zero airspeed (mass {self.mass:g} kg, "
+                f"{self.num_rotors} rotors of radius {self.rotor_radius:g} m)"
+            )
 
     # -- derived quantities ------------------------------------------------
     @property
@@ -196,6 +197,30 @@ class VehicleSpec:
     @property
     def weight(self) -> float:
         return self.mass * self.gravity
+
+    @property
+    def max_rotor_speed(self) -> float:
+        """Steady rotor speed at ``voltage_max`` and zero airspeed [rad/s]: the motor
+        model (Eq. 17) against the rotor torque at rest (Eq. 15f with nu0)."""
+        c = self.coefficients
+        return V.steady_rotor_speed(
+            self.voltage_max, k_v=self.k_v, k_t=self.k_t, R_m=self.R_m, rho=self.air_density,
+            R=self.rotor_radius, nu0=self.nu0, CQ0=c.CQ0, CQmu0=c.CQmu0, CQmu02=c.CQmu02,
+        )
+
+    @property
+    def max_thrust(self) -> float:
+        """Total thrust of all rotors at `max_rotor_speed`, zero airspeed [N] (Eq. 15c)."""
+        c = self.coefficients
+        return self.num_rotors * V.static_thrust(
+            self.max_rotor_speed, rho=self.air_density, R=self.rotor_radius, nu0=self.nu0, CT0=c.CT0, CTmu0=c.CTmu0
+        )
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Hover margin `max_thrust` / `weight` [-]; a `VehicleSpec` has it > 1.
+        The same in Models 1-3 (they differ only in airspeed-dependent terms)."""
+        return self.max_thrust / self.weight
 
     # -- copying, comparison, serialisation ----------------------------------
     def replace(self, **changes: Any) -> "VehicleSpec":
@@ -234,7 +259,11 @@ class VehicleSpec:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "VehicleSpec":
-        """Build a spec from the nested layout of `to_dict` (unknown keys are errors)."""
+        """Build a spec from the nested layout of `to_dict`. Unknown and missing keys
+        are errors (optional: blade_count, air_density, gravity, [airframe], name,
+        description); so is any of the 23 rotor coefficients missing."""
+        if not isinstance(data, Mapping):
+            raise TypeError(f"vehicle data must be a table (mapping), got {type(data).__name__}")
         layout = {
             "": {"name", "description", "mass", "inertia", "air_density", "gravity", "rotor", "motor", "airframe"},
             "rotor": {"radius", "blade_count", "spin_inertia", "positions", "spin_directions", "coefficients"},
@@ -264,7 +293,7 @@ class VehicleSpec:
             rotor_positions=need(rotor, "positions", "rotor"),
             spin_directions=need(rotor, "spin_directions", "rotor"),
             rotor_radius=need(rotor, "radius", "rotor"),
-            coefficients=RotorCoefficients.from_dict(need(rotor, "coefficients", "rotor")),
+            coefficients=_coefficients_from_table(need(rotor, "coefficients", "rotor")),
             spin_inertia=need(rotor, "spin_inertia", "rotor"),
             k_v=need(motor, "k_v", "motor"),
             k_t=need(motor, "k_t", "motor"),
@@ -289,28 +318,73 @@ class VehicleSpec:
         import tomli_w
 
         path = Path(path)
-        path.write_text(tomli_w.dumps(self.to_dict()))
+        path.write_text(tomli_w.dumps(self.to_dict()), encoding="utf-8")
         return path
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "VehicleSpec":
-        """Read a spec written by `to_toml` (or by hand in the same layout)."""
+        """Read a spec written by `to_toml` (or by hand in the same layout; UTF-8).
+
+        Every error names the file: not found, not UTF-8, not TOML, or (prefixed
+        with the path) whatever `from_dict` and construction reject."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"vehicle file not found: {path}")
-        with path.open("rb") as fh:
-            try:
-                data = tomllib.load(fh)
-            except tomllib.TOMLDecodeError as exc:
-                raise ValueError(f"{path} is not valid TOML: {exc}") from None
-        return cls.from_dict(data)
+        raw = path.read_bytes()
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise ValueError(
+                f"{path} is not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); "
+                f"a vehicle file must be UTF-8 TOML"
+            ) from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"{path} is not valid TOML: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            kind = TypeError if isinstance(exc, TypeError) else ValueError
+            raise kind(f"{path}: {exc}") from None
 
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, VehicleSpec):
             return NotImplemented
-        return self.to_dict() == other.to_dict()
+        return type(self) is type(other) and self.to_dict() == other.to_dict()
 
     __hash__ = None  # type: ignore[assignment]  # mutable-looking arrays: not hashable
 
 
-__all__ = ["VehicleSpec", "COEFFICIENT_NAMES", "STANDARD_GRAVITY", "SEA_LEVEL_AIR_DENSITY"]
+def _coefficients_from_table(table: Any) -> RotorCoefficients:
+    if not isinstance(table, Mapping):
+        raise ValueError(f"[rotor.coefficients] must be a table, got {type(table).__name__}")
+    try:
+        return RotorCoefficients.from_dict(table)
+    except (TypeError, ValueError) as exc:
+        kind = TypeError if isinstance(exc, TypeError) else ValueError
+        raise kind(f"[rotor.coefficients]: {exc}") from None
+
+
+@dataclass(frozen=True, eq=False)
+class RotorRig(VehicleSpec):
+    """A `VehicleSpec` that is not a flyable vehicle: a rotor test stand.
+
+    Same fields and the same per-field checks (types, ranges, inertia), but any
+    rotor count >= 1, any spin directions, any hub positions and no hover check:
+    for an isolated rotor against blade-element theory, or a deliberately
+    unbalanced fixture (all rotors one way round). The physics functions accept
+    it; `multirotor_gym.vehicles.get_vehicle`, and so every env, refuses it.
+    """
+
+    def _check_vehicle(self) -> None:
+        pass
+
+    @classmethod
+    def from_spec(cls, spec: VehicleSpec, **changes: Any) -> "RotorRig":
+        """A rig with ``spec``'s fields, some changed (e.g. ``spin_directions``)."""
+        values = {f.name: getattr(spec, f.name) for f in dataclasses.fields(VehicleSpec)}
+        return cls(**{**values, **changes})
+
+
+__all__ = ["VehicleSpec", "RotorRig", "COEFFICIENT_NAMES", "STANDARD_GRAVITY", "SEA_LEVEL_AIR_DENSITY"]
