@@ -48,7 +48,14 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32)
+        # Floats go as float32 (what SB3's policies give); anything else goes as it is, so
+        # that the env rejects it with its own message (a bool or string array is not cast).
+        try:
+            arr = np.asarray(actions)
+        except (TypeError, ValueError):
+            self._actions = actions
+            return
+        self._actions = arr.astype(np.float32, copy=False) if arr.dtype.kind == "f" else arr
 
     def step_wait(self):
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)

@@ -355,3 +355,30 @@ def test_fuzz_every_vehicle_everything_hard(env_id):
     assert not stats.exceptions, "\n".join(stats.exceptions)
     assert stats.nonfinite_obs == 0 and stats.out_of_space == 0 and stats.nonfinite_reward == 0, stats.line()
     assert stats.crashes > 0 and math.isfinite(stats.min_surviving), stats.line()
+
+
+def test_sb3_adapter_rejects_bad_actions_and_seeds_without_changes():
+    """SB3VecEnv passes actions it cannot cast faithfully (bools, strings, ragged) to the
+    env's check instead of casting them, and checks seeds when given, not at reset."""
+    from multirotor_gym.sb3 import SB3VecEnv
+
+    envs = [SB3VecEnv("multirotor_gym/Hover-v0", num_envs=2, seed=4, obs_noise=0.05, wind="moderate")
+            for _ in range(2)]
+    for env in envs:
+        env.reset()
+    env, twin = envs
+    for bad, message in ((np.ones((2, 4), dtype=bool), "real numeric array"), ([["a"] * 4] * 2, "real numeric"),
+                         ([[0.0], [1.0, 2.0]], "real numeric array"), (np.full((2, 4), np.nan), "NaN or inf")):
+        with pytest.raises(ValueError, match=message):
+            env.step(bad)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        env.seed(-1)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        SB3VecEnv("multirotor_gym/Hover-v0", num_envs=2, seed=1.5)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-0.3, 0.3, (2, 4)).astype(np.float32)
+        o1, r1, *_ = env.step(a)
+        o2, r2, *_ = twin.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
