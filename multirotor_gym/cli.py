@@ -6,12 +6,36 @@ import argparse
 import sys
 
 
-def _env_overrides(args) -> list[str]:
+_DEFAULT_ENV = "multirotor_gym/Hover-v0"
+
+
+def _user_errors(fn):
+    """Run a command; a user error (`ConfigError`, a missing file) is one line on
+    stderr and exit status 2, with no traceback."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(argv: list[str] | None = None) -> int:
+        from multirotor_gym.training.config import ConfigError
+
+        try:
+            return fn(argv)
+        except (ConfigError, FileNotFoundError) as exc:
+            name = fn.__name__.removesuffix("_main")
+            print(f"multirotor-gym {name}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return 2
+
+    return wrapper
+
+
+def _env_overrides(args) -> list[tuple[str, object]]:
+    """(key, value) overrides from --vehicle, --model and --wind (values taken as
+    given, not parsed as TOML; a numeric --wind is a speed)."""
     out = []
     for key in ("vehicle", "model", "wind"):
         value = getattr(args, key, None)
         if value is not None:
-            out.append(f'env_kwargs.{key}="{value}"' if not _is_number(value) else f"env_kwargs.{key}={value}")
+            out.append((f"env_kwargs.{key}", float(value) if key == "wind" and _is_number(value) else value))
     return out
 
 
@@ -23,59 +47,117 @@ def _is_number(text: str) -> bool:
         return False
 
 
-def train_main(argv: list[str] | None = None) -> int:
-    from multirotor_gym.training.config import TrainConfig
-    from multirotor_gym.training.train import train
+HP_HELP = ("override a hyperparameter: KEY is a constructor argument of the algorithm, a training key or "
+           "env_kwargs.<name>; VALUE is TOML (3e-4, true, [64, 64], {net_arch=[64, 64]}, \"text\"). A VALUE that is "
+           "not TOML is a string only when it is one bare word (letters, digits and _ . + - / : ~, starting with a "
+           "letter, _, ~, / or ./), e.g. MlpPolicy, lin_3e-4 or a file path; anything else that does not parse, and "
+           "True/False/None, is an error. Repeatable, e.g. --hp learning_rate=1e-4")
 
-    p = argparse.ArgumentParser(prog="multirotor-gym train", description="Train an SB3 agent on a multirotor_gym task.")
-    p.add_argument("--algo", default="PPO", help="PPO, SAC, TD3, A2C, DDPG or an sb3-contrib name")
-    p.add_argument("--env", default="multirotor_gym/Hover-v0", help="registered env id")
+
+@_user_errors
+def train_main(argv: list[str] | None = None) -> int:
+    from pathlib import Path
+
+    from multirotor_gym.training.config import ConfigError, TrainConfig, algorithm_class, apply_overrides
+    from multirotor_gym.training.config import load_hyperparams, parse_override
+    from multirotor_gym.training.train import load_run_config, new_run_folder, read_status, train
+
+    p = argparse.ArgumentParser(
+        prog="multirotor-gym train", description="Train an SB3 agent on a multirotor_gym task.",
+        epilog="Run folders: --output must be absent or empty unless --resume (continue it from its latest saved "
+               "model with its statistics and step count; only --total-steps may change) or --overwrite (the old "
+               "folder is moved aside to <folder>.old-<date>-<time>). Ctrl-C or SIGTERM stops training, saves the "
+               "model, statistics and status.json and prints the --resume command. User errors print one line and "
+               "exit with 2; an interrupted run exits with 130 (SIGINT) or 143 (SIGTERM).")
+    p.add_argument("--algo", help="PPO (default), SAC, TD3, A2C, DDPG or an sb3-contrib name; with --config it must "
+                                  "be the config's algorithm")
+    p.add_argument("--env", help=f"registered env id (default {_DEFAULT_ENV}); with --config it must be the config's")
     p.add_argument("--vehicle", help="preset name or TOML path (env_kwargs.vehicle)")
     p.add_argument("--model", help="model1 | model2 | model3 (env_kwargs.model)")
     p.add_argument("--wind", help="wind speed [m/s] or light | moderate | severe (env_kwargs.wind)")
     p.add_argument("--n-envs", type=int, help="number of envs in the native vector env")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, help="seed (default 0; with --config the config's seed)")
     p.add_argument("--total-steps", type=int, help="environment steps")
-    p.add_argument("--output", help="output folder (default runs/<task>_<algo>_<vehicle>)")
-    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyperparameter (TOML value), e.g. --hp learning_rate=1e-4")
-    p.add_argument("--config", help="repeat a run from its config.toml (other options override it)")
+    p.add_argument("--output", help="output folder (default runs/<task>_<algo>_<vehicle>, with _seed<N> for a seed "
+                                    "other than 0; with --config a new folder next to the config's: "
+                                    "<its output>-repeat<k>)")
+    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help=HP_HELP)
+    p.add_argument("--config", help="repeat a run from its config.toml (or run folder): its algorithm, env, seed and "
+                                    "hyperparameters, into a new folder; --seed, --hp, --vehicle, ... override it")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in --output from its latest saved model (model.zip or the last checkpoint) "
+                        "with its observation statistics and step count")
+    p.add_argument("--overwrite", action="store_true",
+                   help="start over in a --output that holds a run: the old folder is moved aside whole first")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--then-evaluate", type=int, default=0, metavar="EPISODES",
                    help="after training, evaluate the best model on this many seeded episodes")
     args = p.parse_args(argv)
 
-    overrides = list(args.hp) + _env_overrides(args)
+    if args.then_evaluate < 0:
+        raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
+    overrides = [parse_override(text) for text in args.hp] + _env_overrides(args)
     if args.n_envs is not None:
-        overrides.append(f"n_envs={args.n_envs}")
+        overrides.append(("n_envs", args.n_envs))
     if args.total_steps is not None:
-        overrides.append(f"total_timesteps={args.total_steps}")
-    if args.config:
-        base = TrainConfig.load(args.config)
-        from multirotor_gym.training.config import parse_override
+        overrides.append(("total_timesteps", args.total_steps))
 
-        hp = dict(base.hyperparams)
-        for text in overrides:
-            key, value = parse_override(text)
-            if key.startswith("env_kwargs."):
-                hp.setdefault("env_kwargs", {})[key.split(".", 1)[1]] = value
-            else:
-                hp[key] = value
-        config = TrainConfig(algo=base.algo, env_id=base.env_id, seed=args.seed, output=args.output or base.output,
-                             hyperparams=hp)
+    if args.resume:
+        if not args.output:
+            raise ConfigError("--resume needs --output RUN, the run folder to continue")
+        given = [flag for flag, value in (("--config", args.config), ("--algo", args.algo), ("--env", args.env),
+                                          ("--seed", args.seed), ("--vehicle", args.vehicle), ("--model", args.model),
+                                          ("--wind", args.wind), ("--n-envs", args.n_envs), ("--hp", args.hp or None))
+                 if value is not None]
+        if given:
+            raise ConfigError(f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot "
+                              "be given with it (only --total-steps, to train further)")
+        saved = load_run_config(args.output)
+        config = TrainConfig(algo=saved.algo, env_id=saved.env_id, seed=saved.seed, output=args.output,
+                             hyperparams=apply_overrides(saved.hyperparams, overrides))
+    elif args.config:
+        source = Path(args.config)
+        base = TrainConfig.load(source / "config.toml" if source.is_dir() else source)
+        if args.algo is not None and algorithm_class(args.algo).__name__ != base.algo:
+            raise ConfigError(f"--algo {args.algo} differs from the algorithm of {args.config} ({base.algo}); "
+                              "leave --algo out to repeat the run, or train a new one without --config")
+        if args.env is not None and args.env != base.env_id:
+            raise ConfigError(f"--env {args.env} differs from the env of {args.config} ({base.env_id}); "
+                              "leave --env out to repeat the run, or train a new one without --config")
+        config = TrainConfig(algo=base.algo, env_id=base.env_id, seed=base.seed if args.seed is None else args.seed,
+                             output=args.output or new_run_folder(base.output),
+                             hyperparams=apply_overrides(base.hyperparams, overrides))
     else:
-        task = args.env.split("/")[-1].split("-v")[0].lower()
-        output = args.output or f"runs/{task}_{args.algo.lower()}_{args.vehicle or 'quad_x'}"
-        config = TrainConfig.build(args.algo, args.env, overrides, seed=args.seed, output=output)
-    print(f"training {config.algo} on {config.env_id} ({config.n_envs} envs, {config.total_timesteps:,} steps) "
-          f"-> {config.output}")
-    out = train(config, progress_bar=not args.no_progress)
+        algo, env_id, seed = args.algo or "PPO", args.env or _DEFAULT_ENV, args.seed or 0
+        task = env_id.split("/")[-1].split("-v")[0].lower()
+        vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
+        output = args.output or f"runs/{task}_{algo.lower()}_{vehicle}" + (f"_seed{seed}" if seed else "")
+        config = TrainConfig(algo=algo, env_id=env_id, seed=seed, output=output,
+                             hyperparams=apply_overrides(load_hyperparams(algo, env_id), overrides))
+    try:
+        out = train(config, progress_bar=not args.no_progress, resume=args.resume, overwrite=args.overwrite)
+    except KeyboardInterrupt:  # before training started, or a second Ctrl-C while stopping
+        from pathlib import Path
+
+        from multirotor_gym.training.train import STATUS_FILE, resume_command
+
+        started = Path(config.output, STATUS_FILE).is_file()
+        print("multirotor-gym train: aborted" + (f" without saving; {config.output} keeps its checkpoints (resume "
+                                                  f"with: {resume_command(config.output)})" if started else ""),
+              file=sys.stderr)
+        return 130
+    status = read_status(out)
+    if status["state"] == "interrupted":
+        return 143 if status.get("signal") == "SIGTERM" else 130
     print(f"saved to {out}")
     if args.then_evaluate:
         return evaluate_main([str(out), "--episodes", str(args.then_evaluate)])
     return 0
 
 
+@_user_errors
 def evaluate_main(argv: list[str] | None = None) -> int:
 
     from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
@@ -95,9 +177,22 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                    help="evaluate every checkpoint (as trained): success against training steps, steps to --target")
     p.add_argument("--target", type=float, default=0.95, help="success rate that counts as solved (with --checkpoints)")
     p.add_argument("--curve", help="with --checkpoints: save success against steps to this PNG file")
+    p.add_argument("--panel", action="store_true",
+                   help="robustness panel: the run and the cascaded baseline over the fixed conditions of "
+                        "multirotor_gym.training.panel (randomization, noise, wind, models, vehicles, longer episodes)")
+    p.add_argument("--panel-json", metavar="PATH", help="with --panel: also write the rows as JSON to PATH")
+    p.add_argument("--panel-baseline", choices=["flown", "trained", "none"], default="flown",
+                   help="with --panel: build the baseline for each row's vehicle and model (flown, default), "
+                        "for the run's (trained), or leave it out (none)")
     args = p.parse_args(argv)
+    if not 0 < args.target <= 1:
+        from multirotor_gym.training.config import ConfigError
+
+        raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
     if args.checkpoints:
         return _evaluate_checkpoints(args)
+    if args.panel or args.panel_json:
+        return _evaluate_panel(args)
 
     model, normalize_obs, config = load_policy(args.run, args.which)
 
@@ -120,13 +215,37 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _evaluate_checkpoints(args) -> int:
-    """Success of every checkpoint of a run and the first that reaches ``args.target``."""
+def _evaluate_panel(args) -> int:
+    """``evaluate RUN --panel``: `multirotor_gym.training.panel` on the run, one table."""
     from pathlib import Path
 
-    from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
-    from multirotor_gym.training.train import checkpoints, load_policy, policy_fn
+    from multirotor_gym.training.panel import evaluate_run_panel, format_panel, nominal_kwargs, panel_json
 
+    baseline = None if args.panel_baseline == "none" else args.panel_baseline
+    print(f"robustness panel of {args.run} ({args.which} model), {args.episodes} seeded episodes per row "
+          f"(seeds {args.seed}..)", flush=True)
+    config, rows = evaluate_run_panel(args.run, args.which, episodes=args.episodes, seed=args.seed,
+                                      baseline=baseline, progress=lambda line: print(line, flush=True))
+    print(f"\n{config.algo} on {config.env_id}; nominal env_kwargs (the run's without randomize, obs_noise, "
+          f"wind): {nominal_kwargs(config.env_kwargs)}; {args.episodes} seeded episodes per row (seeds {args.seed}..)")
+    print(format_panel(rows))
+    if args.panel_json:
+        path = Path(args.panel_json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(panel_json(rows, run=str(args.run), which=args.which, algo=config.algo,
+                                   env_id=config.env_id, trained_env_kwargs=config.env_kwargs,
+                                   episodes=args.episodes, seed=args.seed, baseline=baseline))
+        print(f"rows written to {path}")
+    return 1 if any(r.status == "failed" for r in rows) else 0
+
+
+def _evaluate_checkpoints(args) -> int:
+    """Success of every checkpoint of a run and the first that reaches ``args.target``."""
+    from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
+    from multirotor_gym.training.train import checkpoints, load_policy, load_run_config, policy_fn, read_train_time
+
+    load_run_config(args.run)  # a clear error for a folder that is not a run
+    timing = read_train_time(args.run)  # (seconds, steps) or None
     found = checkpoints(args.run)
     if not found:
         print(f"no checkpoints in {args.run}/checkpoints")
@@ -142,14 +261,13 @@ def _evaluate_checkpoints(args) -> int:
     print(f"{config.algo} on {config.env_id}, checkpoints, {args.episodes} seeded episodes each (seeds {args.seed}..)")
     print(format_table(rows))
     solved = next((steps for steps, rate in curve if rate >= args.target), None)
-    timing = Path(args.run, "train_time.txt")
     if solved is None:
         print(f"steps to {100 * args.target:.0f} % success: not reached")
     else:
         text = f"steps to {100 * args.target:.0f} % success: {solved:,}"
-        if timing.is_file():  # "<seconds> s for <steps> steps"
-            seconds, _, _, total, _ = timing.read_text().split()
-            text += f" (about {float(seconds) * solved / int(total):.0f} s of this run's training)"
+        if timing is not None and timing[1] > 0:
+            seconds, total = timing
+            text += f" (about {seconds * solved / total:.0f} s of this run's training)"
         print(text)
     if args.curve:
         import matplotlib
