@@ -20,6 +20,13 @@ import math
 
 import numba as nb
 
+from multirotor_gym.threads import apply_early_defaults
+
+# Before any parallel kernel exists: numba's threading layer (workqueue unless the
+# user chose one) and passive OpenMP waiting where no OpenMP runtime is loaded yet
+# (`multirotor_gym.threads` has the measurements behind both).
+apply_early_defaults()
+
 from multirotor_gym.physics.params import (
     COEF_INDEX as _CI,
     DRAG_AREA,

@@ -1,0 +1,162 @@
+"""Thread settings (`multirotor_gym.threads`): applied, reported, overridable, read
+back in fresh interpreters after a parallel physics kernel has run; the training
+benchmark runs in a tiny configuration."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from multirotor_gym import threads
+
+ROOT = Path(__file__).resolve().parents[1]
+_OURS = (threads.ENV_NUMBA_THREADS, threads.ENV_TORCH_THREADS, threads.ENV_THREADING_LAYER, threads.ENV_WAIT_POLICY)
+_CLEAR = _OURS + ("OMP_WAIT_POLICY", "KMP_BLOCKTIME", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS",
+                  "OMP_NUM_THREADS")
+
+# Configure, run the parallel RK4 kernel through the vector env (256 envs: above the
+# parallel threshold), then read everything back from the libraries.
+_READ_BACK = r"""
+import json, os, sys
+#BEFORE
+from multirotor_gym.threads import configure_threads
+settings = configure_threads(**json.loads(sys.argv[1]))
+import gymnasium as gym
+import numba
+import numpy as np
+import torch
+from multirotor_gym.physics.dynamics import PARALLEL_THRESHOLD
+n = max(256, PARALLEL_THRESHOLD)
+env = gym.make_vec("multirotor_gym/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point")
+env.reset(seed=0)
+for _ in range(3):
+    env.step(np.zeros((n,) + env.single_action_space.shape, np.float32))
+print(json.dumps({"reported": settings.as_dict(), "line": settings.line(),
+                  "numba_threads": numba.get_num_threads(), "torch_threads": torch.get_num_threads(),
+                  "layer": numba.threading_layer(), "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY"),
+                  "cores": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()}))
+"""
+
+
+def _read_back(env: dict | None = None, kwargs: dict | None = None, before: str = "") -> dict:
+    base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
+    base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
+    proc = subprocess.run([sys.executable, "-c", _READ_BACK.replace("#BEFORE", before), json.dumps(kwargs or {})],
+                          env={**base, **(env or {})}, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _pool() -> int:
+    import numba
+
+    return numba.config.NUMBA_NUM_THREADS
+
+
+pytest.importorskip("torch")
+
+
+def test_automatic_settings_follow_the_available_cores_and_are_reported():
+    out = _read_back()
+    cores = out["cores"]
+    assert out["reported"]["cores"] == cores == threads.available_cores()
+    assert out["numba_threads"] == out["reported"]["numba_threads"] == min(cores, _pool())
+    # torch keeps one thread after numba's parallel kernel has run
+    assert out["torch_threads"] == out["reported"]["torch_threads"] == threads.DEFAULT_TORCH_THREADS
+    assert out["layer"] == out["reported"]["threading_layer"] == threads.DEFAULT_LAYER
+    assert out["OMP_WAIT_POLICY"] == "PASSIVE" and out["reported"]["wait_policy"] == "PASSIVE"
+    assert set(out["reported"]["sources"].values()) == {"auto"}
+    line = out["line"]
+    assert f"{cores} cores" in line and f"numba {out['numba_threads']} ({threads.DEFAULT_LAYER} layer)" in line
+    assert "torch 1" in line and "PASSIVE" in line and "set by" not in line
+
+
+def test_environment_variables_override_and_are_named_in_the_report():
+    out = _read_back({threads.ENV_NUMBA_THREADS: "1", threads.ENV_TORCH_THREADS: "2",
+                      threads.ENV_WAIT_POLICY: "default"})
+    assert out["numba_threads"] == out["reported"]["numba_threads"] == 1
+    assert out["torch_threads"] == out["reported"]["torch_threads"] == 2
+    assert out["OMP_WAIT_POLICY"] is None and out["reported"]["wait_policy"] == "OpenMP default"
+    assert out["reported"]["sources"]["numba_threads"] == threads.ENV_NUMBA_THREADS
+    assert out["reported"]["sources"]["torch_threads"] == threads.ENV_TORCH_THREADS
+    assert threads.ENV_NUMBA_THREADS in out["line"] and threads.ENV_TORCH_THREADS in out["line"]
+
+
+def test_arguments_override_the_environment():
+    out = _read_back({threads.ENV_NUMBA_THREADS: "2", threads.ENV_TORCH_THREADS: "2"},
+                     {"numba_threads": 1, "torch_threads": 1, "threading_layer": "workqueue"})
+    assert out["numba_threads"] == 1 and out["torch_threads"] == 1 and out["layer"] == "workqueue"
+    assert set(out["reported"]["sources"].values()) - {"auto"} == {"argument"}
+
+
+def test_numba_threads_are_capped_by_numba_pool():
+    out = _read_back({"NUMBA_NUM_THREADS": "1"}, {"numba_threads": 2})
+    assert out["numba_threads"] == out["reported"]["numba_threads"] == 1
+    assert any("capped" in note for note in out["reported"]["notes"])
+
+
+@pytest.mark.skipif("omp" not in threads.available_layers(), reason="numba's OpenMP layer is not available")
+def test_torch_count_survives_numba_openmp_layer():
+    # numba's OpenMP layer sets the (shared) OpenMP thread count when it starts;
+    # configure_threads starts it first and applies torch's count after. torch is
+    # imported first here, as before this module existed.
+    out = _read_back({threads.ENV_THREADING_LAYER: "omp"}, {"torch_threads": 1}, before="import torch")
+    assert out["layer"] == "omp"
+    assert out["torch_threads"] == out["reported"]["torch_threads"] == 1
+    assert out["reported"]["sources"]["threading_layer"] == threads.ENV_THREADING_LAYER
+    # torch (hence OpenMP) was loaded before multirotor_gym: the report says the wait policy could not apply
+    assert out["OMP_WAIT_POLICY"] is None and out["reported"]["wait_policy"].startswith("OpenMP default")
+
+
+def test_user_openmp_wait_setting_is_left_alone():
+    out = _read_back({"OMP_WAIT_POLICY": "ACTIVE"})
+    assert out["OMP_WAIT_POLICY"] == "ACTIVE" and out["reported"]["wait_policy"] == "user: OMP_WAIT_POLICY=ACTIVE"
+
+
+def test_invalid_settings_are_refused(monkeypatch):
+    monkeypatch.setenv(threads.ENV_TORCH_THREADS, "two")
+    with pytest.raises(ValueError, match=threads.ENV_TORCH_THREADS):
+        threads.configure_threads()
+    monkeypatch.delenv(threads.ENV_TORCH_THREADS)
+    with pytest.raises(ValueError, match="numba_threads"):
+        threads.configure_threads(numba_threads=0)
+    with pytest.raises(ValueError, match="threading layer"):
+        threads.apply_early_defaults(threading_layer="pthreads")
+    with pytest.raises(ValueError, match="wait policy"):
+        threads.apply_early_defaults(wait_policy="spin")
+
+
+def test_available_cores_and_layers():
+    expected = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert threads.available_cores() == expected
+    layers = threads.available_layers()
+    assert "workqueue" in layers and set(layers) <= set(threads.LAYERS)
+
+
+def test_bench_train_runs_in_a_tiny_configuration(tmp_path):
+    out = tmp_path / "bench.json"
+    tiny = ["--hp=n_envs=8", "--hp=n_steps=8", "--hp=batch_size=32", "--hp=n_epochs=1",
+            "--hp=policy_kwargs={net_arch=[8, 8]}"]
+    env = {k: v for k, v in os.environ.items() if k not in _CLEAR}
+    proc = subprocess.run([sys.executable, "scripts/bench_train.py", "--steps", "1", "--layers", "workqueue",
+                           "--numba-threads", "1", "--torch-threads", "1", "--background", "0,1", "--json", str(out),
+                           *tiny], env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    assert "machine:" in text and "command:" in text and "steps/s" in text
+    assert "[1/4] today, background 0" in text and "[4/4] workqueue nb1 t1, background 1" in text
+    results = json.loads(out.read_text())["results"]
+    assert [(r["name"], r["background"]) for r in results] == [
+        ("today", 0), ("today", 1), ("workqueue nb1 t1", 0), ("workqueue nb1 t1", 1)]
+    for r in results:
+        assert r["steps"] == 64 and r["steps_per_s"] > 0
+        parts = sum(r[f"{k}_s"] for k in ("env", "wrap", "infer", "other", "update"))
+        assert parts == pytest.approx(r["wall_s"], rel=1e-6)
+    mine = [r for r in results if r["name"] != "today"]
+    assert all(r["numba_threads"] == 1 and r["torch_threads_seen"] == [1] and r["layer"] == "workqueue"
+               for r in mine)
