@@ -10,14 +10,16 @@ episode's start heading (hold the heading rather than turn to one).
 
 Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 ``reward_weights=``): 1 (alive) + exp(-|e| / 1 m) + 2 exp(-|e| / 0.1 m)
-- 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.1 (1 - cos yaw) - 0.05 min(|omega|, 5)
+- 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.3 (1 - cos(yaw - yaw_ref)) - 0.05 min(|omega|, 5)
 - 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5) + 1 [success condition
 below holds], with e the position error and P the electrical power from the
 motor model; -10 once on a crash. The precision weight 2 and the rate weight
 0.05 (against 1 and 0.1 in the common defaults) were the better of the settings
 tried with PPO (README, Training); with the heading-frame observation the
 success term took PPO from 47 % to 73-100 % success (seeds 0-2), most of the
-gain in episodes that had ended above the 0.1 rad/s rate limit.
+gain in episodes that had ended above the 0.1 rad/s rate limit. The heading
+weight 0.3 (0.1 in the common defaults) makes PPO hold the heading the success
+rule checks (README, Training, has the experiments).
 Task block of the observation: empty.
 Success (evaluation): within 0.1 m of the target, body rates below 0.1 rad/s
 and heading within 5 deg of the heading reference, at every step of the last
@@ -40,7 +42,7 @@ HOVER_ALTITUDE = 10.0
 class HoverTask(Task):
     name = "Hover"
     default_episode_seconds = 10.0
-    reward_weights = {"precision": 2.0, "rate": 0.05}
+    reward_weights = {"precision": 2.0, "rate": 0.05, "heading": 0.3}
 
     def __init__(self, sim, start_radius: float = 2.0, tilt_max_deg: float = 45.0, rate_max: float = 1.0,
                  speed_max: float = 1.0, yaw_target: float | str = 0.0, **options) -> None:
