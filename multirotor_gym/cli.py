@@ -160,7 +160,9 @@ def train_main(argv: list[str] | None = None) -> int:
 @_user_errors
 def evaluate_main(argv: list[str] | None = None) -> int:
 
+    from multirotor_gym.training.config import ConfigError
     from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
+    from multirotor_gym.training.panel import incompatibility
     from multirotor_gym.training.train import load_policy, policy_fn
 
     p = argparse.ArgumentParser(prog="multirotor-gym evaluate", description="Evaluate a trained run.")
@@ -199,17 +201,34 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     act = policy_fn(model, normalize_obs)
     base = config.env_kwargs
     settings = [("as trained", dict(base))]
+    skipped = []
     for v in args.vehicle or []:
-        settings.append((f"vehicle={v}", {**base, "vehicle": v}))
+        try:
+            reason = incompatibility(base.get("vehicle", "quad_x"), v)
+        except (ValueError, TypeError) as exc:  # an unknown preset or a bad vehicle file
+            raise ConfigError(f"--vehicle {v}: {exc}") from None
+        if reason:  # the policy's action i drives rotor i: another layout cannot be flown
+            skipped.append(f"vehicle={v}: skipped: {reason}")
+        else:
+            settings.append((f"vehicle={v}", {**base, "vehicle": v}))
     for w in args.wind or []:
         settings.append((f"wind={w}", {**base, "wind": float(w) if _is_number(w) else w}))
     for m in args.model or []:
         settings.append((f"model={m}", {**base, "model": m}))
+    import gymnasium as gym
+
+    for name, kwargs in settings[1:]:  # every setting builds before any evaluation runs
+        try:
+            gym.make(config.env_id, **kwargs).close()
+        except (ValueError, TypeError) as exc:  # a bad --wind or --model value, as the env words it
+            raise ConfigError(f"{name}: {exc}") from None
     rows = []
     for name, kwargs in settings:
         rows.append((name, evaluate_policy_fn(config.env_id, act, args.episodes, args.seed, **kwargs)))
     print(f"{config.algo} on {config.env_id}, {args.episodes} seeded episodes (seeds {args.seed}..)")
     print(format_table(rows))
+    for line in skipped:
+        print(line)
     if args.plot or args.video:
         _record(config, model, normalize_obs, args)
     return 0

@@ -78,6 +78,16 @@ def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
     assert by_name["vehicle=hex"]["status"] == "skipped" and "rotors" in by_name["vehicle=hex"]["reason"]
     assert by_name["vehicle=quad_x_px4"]["status"] == "skipped" and "spin" in by_name["vehicle=quad_x_px4"]["reason"]
     assert by_name["vehicle=quad_plus"]["status"] == "ran"
+    # Plain evaluate: a vehicle the policy cannot fly is skipped with the reason; a
+    # bad setting is one line on stderr and exit 2, before any evaluation runs.
+    assert evaluate_main([str(run), "--episodes", "2", "--vehicle", "hex", "--vehicle", "quad_plus"]) == 0
+    out = capsys.readouterr().out
+    assert "vehicle=hex: skipped: 6 rotors, the run's vehicle has 4" in out
+    assert any(line.startswith("vehicle=quad_plus ") for line in out.splitlines())
+    for bad, field in ((["--wind", "999"], "wind"), (["--model", "model9"], "model"), (["--vehicle", "nosuch"], "nosuch")):
+        assert evaluate_main([str(run), "--episodes", "2", *bad]) == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and len(captured.err.strip().splitlines()) == 1 and field in captured.err
     assert by_name["episodes 3x (0.9 s)"]["env_kwargs"]["episode_seconds"] == pytest.approx(0.9)
     assert by_name["randomize=0.2 battery"]["env_kwargs"]["randomize"] == {"battery": 0.2}
 
