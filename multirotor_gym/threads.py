@@ -1,40 +1,52 @@
 """Thread settings for numba's parallel kernels and torch, from the cores this process may use.
 
 The simulator's batched RK4 (`multirotor_gym.physics.kernels.rk4_batch_parallel`)
-runs on numba's threading layer; SB3's policy runs on torch's OpenMP pool. Left
-alone, both start one thread per core, and on a small machine each parallel
-region then waits for a core that another process (or the other pool) holds.
-`configure_threads` sets both counts deliberately and reports what is in force::
+runs on numba's threading layer; SB3's policy runs on torch's OpenMP threads.
+`configure_threads` sets both deliberately and reports what is in force::
 
     from multirotor_gym.threads import configure_threads
-    settings = configure_threads()          # before importing torch, where possible
-    print(settings.line())
+    settings = configure_threads()
+    print(settings.line())   # threads: 2 cores available; numba 2 (workqueue layer), torch 2, OpenMP wait PASSIVE
 
 Precedence, for each setting: the function's argument, then the environment
 variable, then the automatic choice:
 
 * ``MULTIROTOR_GYM_NUMBA_THREADS``: threads of the parallel physics kernel
-  (default: all the cores this process may use, see `available_cores`).
-* ``MULTIROTOR_GYM_TORCH_THREADS``: torch's intra-op threads (default 1).
+  (automatic: the cores this process may use, `available_cores`, capped by
+  numba's pool ``NUMBA_NUM_THREADS``).
+* ``MULTIROTOR_GYM_TORCH_THREADS``: torch's intra-op threads (automatic: the
+  same cores, or 1 where passive waiting could not be set, see below).
 * ``MULTIROTOR_GYM_THREADING_LAYER``: numba's threading layer, ``workqueue``,
-  ``omp`` or ``tbb`` (default ``workqueue``; numba's own ``NUMBA_THREADING_LAYER``
-  is honoured when this one is not set).
-* ``MULTIROTOR_GYM_WAIT_POLICY``: ``passive`` (default) or ``default``. Passive
+  ``omp`` or ``tbb`` (automatic: ``workqueue``; numba's own
+  ``NUMBA_THREADING_LAYER`` is honoured when this one is not set).
+* ``MULTIROTOR_GYM_WAIT_POLICY``: ``passive`` (automatic) or ``default``. Passive
   sets ``OMP_WAIT_POLICY=PASSIVE`` and ``KMP_BLOCKTIME=0`` (unless the user set
-  ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or ``KMP_BLOCKTIME``) so that OpenMP
-  threads sleep after a parallel region instead of spinning for about a
-  millisecond (GNU OpenMP's default is 300,000 spins). An OpenMP runtime reads
-  these only when it is loaded, so they take effect only where no OpenMP runtime
-  is loaded yet: `apply_early_defaults` runs when `multirotor_gym` is imported,
-  which is early enough when it is imported before torch.
+  ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or ``KMP_BLOCKTIME``): OpenMP threads
+  then sleep after a parallel region instead of spinning (GNU OpenMP's default
+  spin burnt 3-8 ms of CPU per short region here). An OpenMP runtime reads these
+  variables once, when it is loaded, so `apply_early_defaults` runs when
+  `multirotor_gym` is imported (its physics kernels call it): that is in time
+  when `multirotor_gym` is imported before torch. Otherwise the report says so
+  and torch gets 1 thread (a single torch thread has no OpenMP threads to spin).
+  The variables stay in ``os.environ``, so child processes inherit them.
 
-Why these defaults (``scripts/bench_train.py`` measures them; README, Training
-speed, has the table): numba's OpenMP layer shares GNU OpenMP with torch, resets
-torch's thread count when it starts and, with two threads on two cores, made the
-physics kernel several times slower beside one busy process; the workqueue
-layer's threads block on a condition variable and start no OpenMP runtime. One
-torch thread was as fast as two for the recipe's [128, 128] network alone and far
-faster beside a busy process.
+Why (``scripts/bench_train.py``, PPO Hover recipe, 2-core AMD EPYC VM shared
+with other work; figures vary by up to 40 % between windows, so compare within
+one run): before this module, torch on 2 spinning threads and numba on its
+OpenMP layer trained at 17.6-22.6 k steps/s alone but 1.0-1.6 k steps/s (5-9 %)
+beside one busy process in another session: the spinning threads took the
+core the busy process needed and every parallel region waited for them. With
+passive waiting, the workqueue layer and 2 torch threads: 18.3-21.7 k alone
+(the same as before within the noise) and 78-85 % of it beside the busy process.
+One torch thread kept 85-120 % beside the busy process but was 9-27 % slower
+alone. numba on 1 or 2 threads made no difference above the noise (the env is
+about 10 % of the time; the PPO update about 80 %). The workqueue layer rather
+than OpenMP: its threads block instead of spinning whatever the environment
+says, it leaves torch's thread count alone (numba's OpenMP layer resets the
+OpenMP thread count it shares with torch when it starts) and it is fork-safe.
+It is not thread-safe: `multirotor_gym.physics.dynamics.step_inplace` runs one
+parallel kernel at a time and gives a concurrent caller the serial kernel (the
+same result to the bit).
 """
 
 from __future__ import annotations
@@ -51,7 +63,6 @@ ENV_WAIT_POLICY = "MULTIROTOR_GYM_WAIT_POLICY"
 LAYERS = ("workqueue", "omp", "tbb")
 #: The automatic choices (see the module docstring for the measurements behind them).
 DEFAULT_LAYER = "workqueue"
-DEFAULT_TORCH_THREADS = 1
 DEFAULT_WAIT_POLICY = "passive"
 _WAIT_POLICIES = ("passive", "default")
 #: Environment variables through which a user already chose how OpenMP threads wait.
@@ -247,6 +258,11 @@ _prange = _nb.prange
 _touch = _nb.njit(parallel=True, cache=True)(_touch_py)
 
 
+def _waits_quietly(wait: str) -> bool:
+    """Whether OpenMP threads sleep after a region: passive waiting set in time, or the user's own choice."""
+    return wait == "PASSIVE" or wait.startswith("user:")
+
+
 def _count(name: str, argument, env_name: str, automatic: int) -> tuple[int, str]:
     if argument is not None:
         return _check_count(name, argument), "argument"
@@ -261,9 +277,9 @@ def configure_threads(numba_threads: int | None = None, torch_threads: int | Non
     settings read back from the libraries (`ThreadSettings.line` for a log).
 
     Arguments left at None come from the environment variables of the module
-    docstring, else the automatic choice: numba on every available core (capped by
-    numba's pool, ``NUMBA_NUM_THREADS``), torch on 1 thread, the workqueue layer,
-    passive OpenMP waiting. The wait policy reaches an OpenMP runtime only if it is
+    docstring, else the automatic choice: numba and torch on every available core
+    (numba capped by its pool, ``NUMBA_NUM_THREADS``; torch on 1 thread where
+    passive waiting could not be set), the workqueue layer, passive OpenMP waiting. The wait policy reaches an OpenMP runtime only if it is
     set before that runtime loads (importing `multirotor_gym` before torch does it),
     the threading layer only before numba's threads start (the first parallel
     kernel); the report says what is in force either way. numba's threads are
@@ -277,8 +293,7 @@ def configure_threads(numba_threads: int | None = None, torch_threads: int | Non
     sources = {}
     cores = available_cores()
     numba_count, sources["numba_threads"] = _count("numba_threads", numba_threads, ENV_NUMBA_THREADS, cores)
-    torch_count, torch_source = _count("torch_threads", torch_threads, ENV_TORCH_THREADS,
-                                       min(DEFAULT_TORCH_THREADS, cores))
+    torch_count, torch_source = _count("torch_threads", torch_threads, ENV_TORCH_THREADS, cores)
     requested, layer_source = _layer(threading_layer)
     _wait_policy(wait_policy)
 
@@ -306,6 +321,11 @@ def configure_threads(numba_threads: int | None = None, torch_threads: int | Non
     torch_in_force = None
     if torch_module is not None:
         sources["torch_threads"] = torch_source
+        if torch_source == "auto" and torch_count > 1 and not _waits_quietly(early["wait"]):
+            # torch's OpenMP threads would spin after every operation: one thread has none
+            torch_count = 1
+            notes.append("torch on 1 thread: its OpenMP runtime was loaded before the passive wait policy "
+                         "could be set (import multirotor_gym before torch)")
         torch_module.set_num_threads(torch_count)
         torch_in_force = torch_module.get_num_threads()
     return ThreadSettings(cores=cores, numba_threads=numba.get_num_threads(), numba_pool=pool,

@@ -4,6 +4,7 @@ benchmark runs in a tiny configuration."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
@@ -66,14 +67,14 @@ def test_automatic_settings_follow_the_available_cores_and_are_reported():
     cores = out["cores"]
     assert out["reported"]["cores"] == cores == threads.available_cores()
     assert out["numba_threads"] == out["reported"]["numba_threads"] == min(cores, _pool())
-    # torch keeps one thread after numba's parallel kernel has run
-    assert out["torch_threads"] == out["reported"]["torch_threads"] == threads.DEFAULT_TORCH_THREADS
+    # torch keeps its count after numba's parallel kernel has run
+    assert out["torch_threads"] == out["reported"]["torch_threads"] == cores
     assert out["layer"] == out["reported"]["threading_layer"] == threads.DEFAULT_LAYER
     assert out["OMP_WAIT_POLICY"] == "PASSIVE" and out["reported"]["wait_policy"] == "PASSIVE"
     assert set(out["reported"]["sources"].values()) == {"auto"}
     line = out["line"]
     assert f"{cores} cores" in line and f"numba {out['numba_threads']} ({threads.DEFAULT_LAYER} layer)" in line
-    assert "torch 1" in line and "PASSIVE" in line and "set by" not in line
+    assert f"torch {cores}" in line and "PASSIVE" in line and "set by" not in line
 
 
 def test_environment_variables_override_and_are_named_in_the_report():
@@ -102,20 +103,128 @@ def test_numba_threads_are_capped_by_numba_pool():
 
 @pytest.mark.skipif("omp" not in threads.available_layers(), reason="numba's OpenMP layer is not available")
 def test_torch_count_survives_numba_openmp_layer():
-    # numba's OpenMP layer sets the (shared) OpenMP thread count when it starts;
-    # configure_threads starts it first and applies torch's count after. torch is
-    # imported first here, as before this module existed.
+    # numba's OpenMP layer sets the (shared) OpenMP thread count to its pool size
+    # when it starts; configure_threads starts it first and applies torch's count after
     out = _read_back({threads.ENV_THREADING_LAYER: "omp"}, {"torch_threads": 1}, before="import torch")
     assert out["layer"] == "omp"
     assert out["torch_threads"] == out["reported"]["torch_threads"] == 1
     assert out["reported"]["sources"]["threading_layer"] == threads.ENV_THREADING_LAYER
-    # torch (hence OpenMP) was loaded before multirotor_gym: the report says the wait policy could not apply
+
+
+def test_torch_imported_first_is_reported_and_gets_one_thread():
+    # torch (hence its OpenMP runtime) loaded before multirotor_gym: passive waiting
+    # cannot reach it, the report says so, and torch gets no OpenMP threads to spin
+    out = _read_back(before="import torch")
     assert out["OMP_WAIT_POLICY"] is None and out["reported"]["wait_policy"].startswith("OpenMP default")
+    assert out["torch_threads"] == out["reported"]["torch_threads"] == 1
+    assert out["numba_threads"] == min(out["cores"], _pool()) and out["layer"] == threads.DEFAULT_LAYER
+    if out["cores"] > 1:
+        assert any("torch on 1 thread" in note for note in out["reported"]["notes"]), out
 
 
 def test_user_openmp_wait_setting_is_left_alone():
     out = _read_back({"OMP_WAIT_POLICY": "ACTIVE"})
     assert out["OMP_WAIT_POLICY"] == "ACTIVE" and out["reported"]["wait_policy"] == "user: OMP_WAIT_POLICY=ACTIVE"
+
+
+# CPU seconds per call of a short parallel operation, back to back and with a 3 ms
+# pause after each call: a thread that spins after the operation burns the pause
+# (GNU OpenMP's default spinning cost 3-8 ms of CPU per call here, passive waiting
+# nothing measurable).
+_SPIN = r"""
+import json, sys, time
+from multirotor_gym.threads import configure_threads
+settings = configure_threads(torch_threads=int(sys.argv[1]))
+import gymnasium as gym
+import torch
+from multirotor_gym.physics import kernels
+env = gym.make_vec("multirotor_gym/Hover-v0", num_envs=256, vectorization_mode="vector_entry_point")
+env.reset(seed=0)
+sim = env.unwrapped.batch.sim
+args = (sim.state.copy(), sim.voltage, sim.wind_world, sim.params, sim.physics_dt, sim.substeps, sim._work)
+x, w = torch.randn(1024, 128), torch.randn(128, 128)
+
+def cpu_per_call(fn, pause, calls=60):
+    fn()
+    start = time.process_time()
+    for _ in range(calls):
+        fn()
+        if pause:
+            time.sleep(pause)
+    return (time.process_time() - start) / calls
+
+out = {"line": settings.line()}
+for name, fn in (("kernel", lambda: kernels.rk4_batch_parallel(*args)), ("torch", lambda: torch.tanh(x @ w))):
+    out[name] = [cpu_per_call(fn, 0.0), cpu_per_call(fn, 0.003)]
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.parametrize("torch_threads", [1, 2])
+def test_no_thread_spins_after_a_parallel_operation(torch_threads):
+    base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
+    base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
+    proc = subprocess.run([sys.executable, "-c", _SPIN, str(torch_threads)], env=base, capture_output=True, text=True,
+                          cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    for name in ("kernel", "torch"):  # the numba kernel's threads, and torch's OpenMP threads
+        back_to_back, paused = out[name]
+        assert paused - back_to_back < 1.5e-3, out
+
+
+_CONCURRENT = r"""
+import json, threading
+import numpy as np
+from multirotor_gym.threads import configure_threads
+settings = configure_threads(torch=False)
+from multirotor_gym.physics import make_state
+from multirotor_gym.physics.dynamics import PARALLEL_THRESHOLD, step_inplace
+from multirotor_gym.physics.params import batch_params, params_of
+from multirotor_gym.vehicles import get_vehicle
+
+spec = get_vehicle("quad_x")
+n = 2 * PARALLEL_THRESHOLD
+rng = np.random.default_rng(0)
+starts = [np.repeat(make_state(spec.num_rotors, rotor_speed=600.0)[None], n, 0) for _ in range(4)]
+for x in starts:
+    x[:, 3:6] += rng.normal(0.0, 1.0, (n, 3))
+    x[:, 10:13] += rng.normal(0.0, 0.5, (n, 3))
+volts = [rng.uniform(8.0, 14.0, (n, spec.num_rotors)) for _ in starts]
+prm = batch_params(params_of(spec), n)
+wind = np.zeros((n, 3))
+
+def run(i, out):
+    x = starts[i].copy()
+    for _ in range(40):
+        step_inplace(x, volts[i], wind, prm, 0.002, 2)
+    out[i] = x
+
+alone = {}
+for i in range(len(starts)):
+    run(i, alone)
+together = {}
+threads = [threading.Thread(target=run, args=(i, together)) for i in range(len(starts))]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print(json.dumps({"layer": settings.threading_layer,
+                  "equal": all(np.array_equal(alone[i], together[i]) for i in alone),
+                  "finite": all(bool(np.isfinite(alone[i]).all()) for i in alone)}))
+"""
+
+
+def test_parallel_kernel_from_several_threads_at_once():
+    # numba's workqueue layer aborts the process on concurrent parallel launches; the
+    # dispatcher runs a concurrent caller on the serial kernel, with the same result
+    base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
+    base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
+    proc = subprocess.run([sys.executable, "-c", _CONCURRENT], env=base, capture_output=True, text=True, cwd=ROOT,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out == {"layer": threads.DEFAULT_LAYER, "equal": True, "finite": True}
 
 
 def test_invalid_settings_are_refused(monkeypatch):
@@ -143,20 +252,37 @@ def test_bench_train_runs_in_a_tiny_configuration(tmp_path):
     tiny = ["--hp=n_envs=8", "--hp=n_steps=8", "--hp=batch_size=32", "--hp=n_epochs=1",
             "--hp=policy_kwargs={net_arch=[8, 8]}"]
     env = {k: v for k, v in os.environ.items() if k not in _CLEAR}
-    proc = subprocess.run([sys.executable, "scripts/bench_train.py", "--steps", "1", "--layers", "workqueue",
-                           "--numba-threads", "1", "--torch-threads", "1", "--background", "0,1", "--json", str(out),
-                           *tiny], env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    proc = subprocess.run([sys.executable, "scripts/bench_train.py", "--steps", "1", "--settings", "auto",
+                           "--background", "0,1", "--json", str(out), *tiny],
+                          env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
     assert "machine:" in text and "command:" in text and "steps/s" in text
-    assert "[1/4] today, background 0" in text and "[4/4] workqueue nb1 t1, background 1" in text
+    assert "[1/2] auto, background 0" in text and "[2/2] auto, background 1" in text
     results = json.loads(out.read_text())["results"]
-    assert [(r["name"], r["background"]) for r in results] == [
-        ("today", 0), ("today", 1), ("workqueue nb1 t1", 0), ("workqueue nb1 t1", 1)]
+    assert [(r["name"], r["background"]) for r in results] == [("auto", 0), ("auto", 1)]
     for r in results:
         assert r["steps"] == 64 and r["steps_per_s"] > 0
         parts = sum(r[f"{k}_s"] for k in ("env", "wrap", "infer", "other", "update"))
         assert parts == pytest.approx(r["wall_s"], rel=1e-6)
-    mine = [r for r in results if r["name"] != "today"]
-    assert all(r["numba_threads"] == 1 and r["torch_threads_seen"] == [1] and r["layer"] == "workqueue"
-               for r in mine)
+    cores = threads.available_cores()
+    for r in results:
+        assert r["numba_threads"] == min(cores, _pool()) and r["torch_threads_seen"] == [cores]
+        assert r["layer"] == threads.DEFAULT_LAYER and r["omp_wait_policy"] == "PASSIVE"
+
+
+def test_bench_train_grid():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_train", ROOT / "scripts" / "bench_train.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    args = argparse.Namespace(settings=None, legacy=True, waits=["passive", "default"], numba_threads=[1, 2],
+                              torch_threads=[1])
+    names = [c["name"] for c in bench.configurations(args, ["workqueue", "omp"])]
+    assert names == ["legacy", "auto", "workqueue nb1 t1", "workqueue nb2 t1", "workqueue nb1 t1 default",
+                     "workqueue nb2 t1 default", "omp nb1 t1", "omp nb2 t1", "omp nb1 t1 default",
+                     "omp nb2 t1 default"]
+    omp = bench.configurations(argparse.Namespace(settings="omp/2/1/default"), [])[0]
+    assert omp["env"] == {threads.ENV_THREADING_LAYER: "omp", threads.ENV_NUMBA_THREADS: "2",
+                          threads.ENV_TORCH_THREADS: "1", threads.ENV_WAIT_POLICY: "default"}

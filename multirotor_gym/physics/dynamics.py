@@ -7,6 +7,8 @@ the multi-threaded kernel.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from multirotor_gym.physics import kernels
@@ -20,6 +22,11 @@ from multirotor_gym.vehicles.spec import VehicleSpec
 DEFAULT_PHYSICS_HZ = 500.0
 #: Batches at least this large use the multi-threaded kernel.
 PARALLEL_THRESHOLD = 128
+# One parallel kernel at a time: numba's workqueue threading layer (the default,
+# see multirotor_gym.threads) aborts the process when two threads launch parallel
+# kernels at once; a caller that finds the kernel busy runs the serial one, which
+# computes the same rows with the same code (the same result to the bit).
+_PARALLEL_LOCK = threading.Lock()
 _STILL_AIR = np.zeros(3)
 
 
@@ -96,5 +103,10 @@ def step_inplace(x: np.ndarray, volt: np.ndarray, wind: np.ndarray, prm: np.ndar
     vector environment); ``work`` (B, 5, 13+N) may be passed to avoid allocation."""
     if work is None:
         work = np.empty((x.shape[0], 5, x.shape[1]))
-    kernel = kernels.rk4_batch_parallel if x.shape[0] >= PARALLEL_THRESHOLD else kernels.rk4_batch_serial
-    kernel(x, volt, wind, prm, dt, substeps, work)
+    if x.shape[0] >= PARALLEL_THRESHOLD and _PARALLEL_LOCK.acquire(blocking=False):
+        try:
+            kernels.rk4_batch_parallel(x, volt, wind, prm, dt, substeps, work)
+        finally:
+            _PARALLEL_LOCK.release()
+    else:
+        kernels.rk4_batch_serial(x, volt, wind, prm, dt, substeps, work)
