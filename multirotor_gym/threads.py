@@ -22,25 +22,28 @@ variable, then the automatic choice:
 * ``MULTIROTOR_GYM_WAIT_POLICY``: ``passive`` (automatic) or ``default``. Passive
   sets ``OMP_WAIT_POLICY=PASSIVE`` and ``KMP_BLOCKTIME=0`` (unless the user set
   ``OMP_WAIT_POLICY``, ``GOMP_SPINCOUNT`` or ``KMP_BLOCKTIME``): OpenMP threads
-  then sleep after a parallel region instead of spinning (GNU OpenMP's default
-  spin burnt 3-8 ms of CPU per short region here). An OpenMP runtime reads these
+  then sleep after a parallel region instead of spinning (with GNU OpenMP's
+  default, a short parallel region followed by a 3 ms pause cost 3-9 ms of CPU
+  here instead of about 1 ms). An OpenMP runtime reads these
   variables once, when it is loaded, so `apply_early_defaults` runs when
   `multirotor_gym` is imported (its physics kernels call it): that is in time
   when `multirotor_gym` is imported before torch. Otherwise the report says so
   and torch gets 1 thread (a single torch thread has no OpenMP threads to spin).
   The variables stay in ``os.environ``, so child processes inherit them.
 
-Why (``scripts/bench_train.py``, PPO Hover recipe, 2-core AMD EPYC VM shared
-with other work; figures vary by up to 40 % between windows, so compare within
-one run): before this module, torch on 2 spinning threads and numba on its
-OpenMP layer trained at 17.6-22.6 k steps/s alone but 1.0-1.6 k steps/s (5-9 %)
-beside one busy process in another session: the spinning threads took the
-core the busy process needed and every parallel region waited for them. With
-passive waiting, the workqueue layer and 2 torch threads: 18.3-21.7 k alone
-(the same as before within the noise) and 78-85 % of it beside the busy process.
-One torch thread kept 85-120 % beside the busy process but was 9-27 % slower
-alone. numba on 1 or 2 threads made no difference above the noise (the env is
-about 10 % of the time; the PPO update about 80 %). The workqueue layer rather
+Why (``scripts/bench_train.py``, PPO Hover recipe, on a 2-core AMD EPYC VM shared
+with other work; the figures below come from windows with the rest of the machine
+idle, and still vary by about 20 % from run to run): the settings before this
+module (torch on 2 spinning threads, numba on its OpenMP layer) trained at
+17.3-22.6 k steps/s alone (median 20.4 k) and at 1.0-1.6 k steps/s (5-9 %) beside
+one busy process in another session: spinning threads held the core the busy
+process needed and every parallel region waited for them. The automatic choice
+(passive waiting, workqueue layer, numba and torch on both cores): 16.2-23.3 k
+alone (median 19.8 k, the same within the noise) and 14.3-17.9 k beside the busy
+process (72-102 % of alone in the same repeat). One torch thread was slower alone
+(13.8-20.0 k, median 17.7 k) and no faster beside the busy process (12.8-19.7 k).
+numba on 1 or 2 threads made no difference above the noise (the env is about
+10 % of the time, the PPO update about 80 %). The workqueue layer rather
 than OpenMP: its threads block instead of spinning whatever the environment
 says, it leaves torch's thread count alone (numba's OpenMP layer resets the
 OpenMP thread count it shares with torch when it starts) and it is fork-safe.
