@@ -188,8 +188,6 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                         "for the run's (trained), or leave it out (none)")
     args = p.parse_args(argv)
     if not 0 < args.target <= 1:
-        from multirotor_gym.training.config import ConfigError
-
         raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
     if args.checkpoints:
         return _evaluate_checkpoints(args)

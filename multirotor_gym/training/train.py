@@ -390,7 +390,6 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, r
     """Run ``config``; returns the output folder (see the module's docstring for
     what it holds and how ``resume`` and ``overwrite`` treat an existing folder).
     After SIGINT/SIGTERM it returns normally with ``status.json`` "interrupted"."""
-    import torch
     from stable_baselines3.common.callbacks import CallbackList, EvalCallback
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
     from stable_baselines3.common.vec_env import VecNormalize
