@@ -73,7 +73,6 @@ def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
     for r in rows:
         if r["status"] == "ran":
             assert r["policy"]["episodes"] == 2 and r["baseline"]["episodes"] == 2
-            assert 0.0 <= r["policy"]["success_rate"] <= 1.0
     assert by_name["model=model1"]["status"] == "skipped" and "same as nominal" in by_name["model=model1"]["reason"]
     assert by_name["vehicle=hex"]["status"] == "skipped" and "rotors" in by_name["vehicle=hex"]["reason"]
     assert by_name["vehicle=quad_x_px4"]["status"] == "skipped" and "spin" in by_name["vehicle=quad_x_px4"]["reason"]

@@ -168,6 +168,14 @@ def _assert_same_state(a, b):
         np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]), err_msg=key)
 
 
+def _assert_twins_agree(env, twin, vector, width, count, seed):
+    """The next ``count`` valid steps of ``env`` and ``twin`` are identical, field by field."""
+    actions = _valid_actions(vector, width, count, seed)
+    for a, b in zip(_run(env, actions), _run(twin, actions)):
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+
+
 KINDS = ["single", "rotor_speed", "ctbr", "vector", "vector_rotor_speed", "vector_ctbr"]
 
 
@@ -202,12 +210,7 @@ def test_rejected_actions_change_nothing(kind):
         if kind not in ("single", "vector"):
             assert text.startswith(type(env).__name__), text  # the wrapper names its own action
         _assert_same_state(_state(env), before)
-    after = _valid_actions(vector, width, 40, 1)
-    for (o1, r1, te1, tr1), (o2, r2, te2, tr2) in zip(_run(env, after), _run(twin, after)):
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
-        np.testing.assert_array_equal(te1, te2)
-        np.testing.assert_array_equal(tr1, tr2)
+    _assert_twins_agree(env, twin, vector, width, 40, 1)
 
 
 @pytest.mark.parametrize("kind", ["single", "rotor_speed", "ctbr"])
@@ -243,10 +246,7 @@ def test_rejected_vector_reset_seed_changes_nothing(seed, message):
     with pytest.raises(ValueError, match=message):
         env.reset(seed=seed)
     _assert_same_state(_state(env), before)
-    after = _valid_actions(vector, width, 20, 3)
-    for (o1, r1, *_), (o2, r2, *_) in zip(_run(env, after), _run(twin, after)):
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
+    _assert_twins_agree(env, twin, vector, width, 20, 3)
     # A valid list with None entries is accepted and reseeds as given.
     env.reset(seed=[7, None, 9])
     np.testing.assert_array_equal(env.unwrapped.batch.sim.state[[0, 2]], _build("vector_ctbr", seed=[7, 8, 9])[0]
@@ -263,10 +263,7 @@ def test_rejected_single_reset_seed_changes_nothing():
         with pytest.raises(Exception):
             env.reset(seed=seed)
         _assert_same_state(_state(env), before)
-    after = _valid_actions(vector, width, 20, 3)
-    for (o1, r1, *_), (o2, r2, *_) in zip(_run(env, after), _run(twin, after)):
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
+    _assert_twins_agree(env, twin, vector, width, 20, 3)
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -23,6 +23,7 @@ error below 10 deg.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -33,6 +34,8 @@ from multirotor_gym.physics.state import euler_to_quat
 from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
 
 ALTITUDE = 10.0
+#: ForwardFlight holds its commanded heading within 10 deg (the hover tasks: 5 deg).
+HEADING_TOLERANCE = math.radians(10.0)
 #: The airspeed penalty's cap [m/s]: 0.5 * 10 with the common terms' worst (-2.15)
 #: and the alive bonus leaves every step survived at -6.15 or above, the crash step at -9 or below.
 AIRSPEED_ERROR_CAP = 10.0
@@ -140,7 +143,7 @@ class ForwardFlightTask(Task):
 
     def success(self, error, rate):
         return ((np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5)
-                & (np.cos(self._heading_error()) > np.cos(np.deg2rad(10.0))))
+                & self.heading_held(HEADING_TOLERANCE))
 
 
 class ForwardFlightEnv(MultirotorEnv):

@@ -103,14 +103,19 @@ def run_episodes(env_id: str, act: Callable[[np.ndarray, object], np.ndarray], e
     return [r for r in records if r is not None]
 
 
-def success_window(env_id: str) -> float:
-    """The success window [s] of a registered env id's task (`Task.success_window`)."""
+def task_class(env_id: str):
+    """The `Task` class of a registered env id."""
     import gymnasium as gym
     from gymnasium.envs.registration import load_env_creator
 
     import multirotor_gym  # noqa: F401  (registers the ids)
 
-    return load_env_creator(gym.spec(env_id).entry_point).task_class.success_window
+    return load_env_creator(gym.spec(env_id).entry_point).task_class
+
+
+def success_window(env_id: str) -> float:
+    """The success window [s] of a registered env id's task (`Task.success_window`)."""
+    return task_class(env_id).success_window
 
 
 def evaluate_policy_fn(env_id: str, act, episodes: int = 100, seed: int = 0, **env_kwargs) -> dict[str, float]:

@@ -71,7 +71,7 @@ import traceback
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, Callable
 
-from multirotor_gym.training.evaluate import evaluate_policy_fn
+from multirotor_gym.training.evaluate import evaluate_policy_fn, task_class
 
 #: Keys of the run's env_kwargs that the nominal row drops.
 NOMINAL_REMOVES = ("randomize", "obs_noise", "wind")
@@ -135,15 +135,6 @@ def fixed_conditions() -> list[Condition]:
     return out
 
 
-def _task_class(env_id: str):
-    import gymnasium as gym
-    from gymnasium.envs.registration import load_env_creator
-
-    import multirotor_gym  # noqa: F401  (registers the ids)
-
-    return load_env_creator(gym.spec(env_id).entry_point).task_class
-
-
 def nominal_kwargs(env_kwargs: dict[str, Any] | None) -> dict[str, Any]:
     """The run's env kwargs without `NOMINAL_REMOVES`."""
     return {k: v for k, v in (env_kwargs or {}).items() if k not in NOMINAL_REMOVES}
@@ -161,7 +152,7 @@ def panel_conditions(env_id: str, env_kwargs: dict[str, Any] | None = None) -> l
             out.append(Condition(f"vehicle={name}", {"vehicle": name}, "vehicle"))
     seconds = nominal.get("episode_seconds")
     if seconds is None:
-        seconds = _task_class(env_id).default_episode_seconds
+        seconds = task_class(env_id).default_episode_seconds
     longer = EPISODE_FACTOR * float(seconds)
     out.append(Condition(f"episodes {EPISODE_FACTOR}x ({longer:g} s)", {"episode_seconds": longer}, "episode"))
     return out
@@ -182,7 +173,7 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     from multirotor_gym import get_vehicle
     from multirotor_gym.envs.randomization import Randomization
 
-    task = _task_class(env_id)
+    task = task_class(env_id)
     out = {"vehicle": "quad_x", "randomize": None, "wind": None, "episode_seconds": None, "control_hz": 100.0,
            "obs_noise": 0.0, "model": "model1", **_defaults(), **task.prepare_options(dict(env_kwargs))}
     out["vehicle"] = get_vehicle(out["vehicle"])
