@@ -1,0 +1,111 @@
+"""Reference rollouts that pin the envs' numbers across structural refactors.
+
+`record()` steps every registered id under a handful of configurations that
+exercise every observation block (task block, error integral, heading frame),
+every reward term, observation noise, randomization and wind, with seeded random
+actions, and returns the arrays that a user sees: observations, rewards,
+terminated/truncated and the numeric info entries. `tests/data/rollouts.npz` holds
+what `record()` gave at commit 5c06782 (before the declared-layout refactor),
+written by ``python -m tests.rollouts``; `test_rollouts.py` checks that today's
+code gives the same to 1e-6 (another CPU's vectorised libm may differ in the last
+bit), and ``python -m tests.rollouts --check`` checks it bit for bit. Re-record only for a change that is meant to alter numbers,
+and say so in the commit.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import multirotor_gym  # noqa: F401  (registers the ids)
+from multirotor_gym.envs import ENV_IDS
+
+DATA = Path(__file__).parent / "data" / "rollouts.npz"
+STEPS = 60
+CONFIGS = {
+    "default": {},
+    "hex_heading_integral": {"vehicle": "hex", "observation_frame": "heading", "error_integral": 1.0},
+    "noise_random_wind": {"obs_noise": 0.01, "randomize": 0.2, "wind": "moderate", "model": "model2"},
+}
+
+
+def _rollout(env_id: str, kwargs: dict, seed: int) -> dict[str, np.ndarray]:
+    env = gym.make(env_id, **kwargs)
+    actions = np.random.default_rng(seed).uniform(-0.3, 0.3, (STEPS, env.action_space.shape[0]))
+    obs, info = env.reset(seed=seed)
+    rows: dict[str, list] = {"obs": [obs]}
+    for t in range(STEPS):
+        # Near-hover actions keep most episodes alive; resets cover the termination paths.
+        obs, reward, terminated, truncated, info = env.step(actions[t])
+        rows["obs"].append(obs)
+        rows.setdefault("reward", []).append(reward)
+        rows.setdefault("done", []).append([terminated, truncated])
+        for key in sorted(info):
+            value = np.asarray(info[key])
+            if value.dtype.kind in "fiub" and value.size <= 64:
+                rows.setdefault(f"info.{key}", []).append(value.astype(np.float64).ravel())
+        if terminated or truncated:
+            obs, info = env.reset()
+            rows["obs"].append(obs)
+    env.close()
+    return {key: np.array(value, dtype=np.float64) for key, value in rows.items()}
+
+
+def _vector_rollout(env_id: str, seed: int) -> dict[str, np.ndarray]:
+    env = gym.make_vec(env_id, num_envs=3, vectorization_mode="vector_entry_point", episode_seconds=0.2)
+    actions = np.random.default_rng(seed).uniform(-0.3, 0.3, (STEPS, 3, env.single_action_space.shape[0]))
+    obs, _ = env.reset(seed=seed)
+    out = {"obs": [obs], "reward": [], "done": []}
+    for t in range(STEPS):
+        obs, reward, terminated, truncated, _ = env.step(actions[t])
+        out["obs"].append(obs)
+        out["reward"].append(reward)
+        out["done"].append(np.stack([terminated, truncated]))
+    env.close()
+    return {key: np.array(value, dtype=np.float64) for key, value in out.items()}
+
+
+def record() -> dict[str, np.ndarray]:
+    arrays = {}
+    for k, env_id in enumerate(ENV_IDS):
+        name = env_id.split("/")[1]
+        for c, (config, kwargs) in enumerate(CONFIGS.items()):
+            for key, value in _rollout(env_id, kwargs, seed=100 * k + c).items():
+                arrays[f"{name}/{config}/{key}"] = value
+        for key, value in _vector_rollout(env_id, seed=1000 + k).items():
+            arrays[f"{name}/vector/{key}"] = value
+    return arrays
+
+
+def compare(arrays: dict[str, np.ndarray], tolerance: float) -> list[str]:
+    """What differs between ``arrays`` and the recorded rollouts (empty: the same).
+    ``tolerance`` 0 asks for the same bits."""
+    with np.load(DATA) as data:
+        recorded = dict(data)
+    problems = []
+    if set(arrays) != set(recorded):
+        problems.append(f"keys differ: new {sorted(set(arrays) - set(recorded))}, "
+                        f"missing {sorted(set(recorded) - set(arrays))}")
+    for key in sorted(set(arrays) & set(recorded)):
+        new, old = arrays[key], recorded[key]
+        if new.shape != old.shape:
+            problems.append(f"{key}: shape {new.shape} != recorded {old.shape}")
+        elif tolerance == 0 and not np.array_equal(new, old, equal_nan=True):
+            problems.append(f"{key}: not bit-identical (max |diff| {np.nanmax(np.abs(new - old)):.3g})")
+        elif not np.allclose(new, old, rtol=tolerance, atol=tolerance, equal_nan=True):
+            problems.append(f"{key}: max |diff| {np.nanmax(np.abs(new - old)):.3g} > {tolerance:g}")
+    return problems
+
+
+if __name__ == "__main__":
+    import sys
+
+    if "--check" in sys.argv:  # bit for bit, on the machine that recorded them
+        problems = compare(record(), tolerance=0.0)
+        print("\n".join(problems) or "identical to the bit")
+        sys.exit(1 if problems else 0)
+    DATA.parent.mkdir(exist_ok=True)
+    np.savez_compressed(DATA, **record())
+    print(f"wrote {DATA}")
