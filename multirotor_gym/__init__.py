@@ -20,7 +20,7 @@ from multirotor_gym.vehicles import (
 
 __version__ = "0.1.0"
 
-from multirotor_gym.envs import ENV_IDS, register_envs  # noqa: E402  (after the physics imports)
+from multirotor_gym.envs import ENV_IDS, register_envs
 
 register_envs()
 

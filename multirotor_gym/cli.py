@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-
 _DEFAULT_ENV = "multirotor_gym/Hover-v0"
 
 
@@ -47,30 +46,43 @@ def _is_number(text: str) -> bool:
         return False
 
 
-HP_HELP = ("override a hyperparameter: KEY is a constructor argument of the algorithm, a training key or "
-           "env_kwargs.<name>; VALUE is TOML (3e-4, true, [64, 64], {net_arch=[64, 64]}, \"text\"). A VALUE that is "
-           "not TOML is a string only when it is one bare word (letters, digits and _ . + - / : ~, starting with a "
-           "letter, _, ~, / or ./), e.g. MlpPolicy, lin_3e-4 or a file path; anything else that does not parse, and "
-           "True/False/None, is an error. Repeatable, e.g. --hp learning_rate=1e-4")
+HP_HELP = (
+    "override a hyperparameter: KEY is a constructor argument of the algorithm, a training key or "
+    'env_kwargs.<name>; VALUE is TOML (3e-4, true, [64, 64], {net_arch=[64, 64]}, "text"). A VALUE that is '
+    "not TOML is a string only when it is one bare word (letters, digits and _ . + - / : ~, starting with a "
+    "letter, _, ~, / or ./), e.g. MlpPolicy, lin_3e-4 or a file path; anything else that does not parse, and "
+    "True/False/None, is an error. Repeatable, e.g. --hp learning_rate=1e-4"
+)
 
 
 @_user_errors
 def train_main(argv: list[str] | None = None) -> int:
     from pathlib import Path
 
-    from multirotor_gym.training.config import ConfigError, TrainConfig, algorithm_class, apply_overrides
-    from multirotor_gym.training.config import load_hyperparams, parse_override
+    from multirotor_gym.training.config import (
+        ConfigError,
+        TrainConfig,
+        algorithm_class,
+        apply_overrides,
+        load_hyperparams,
+        parse_override,
+    )
     from multirotor_gym.training.train import load_run_config, new_run_folder, read_status, train
 
     p = argparse.ArgumentParser(
-        prog="multirotor-gym train", description="Train an SB3 agent on a multirotor_gym task.",
+        prog="multirotor-gym train",
+        description="Train an SB3 agent on a multirotor_gym task.",
         epilog="Run folders: --output must be absent or empty unless --resume (continue it from its latest saved "
-               "model with its statistics and step count; only --total-steps may change) or --overwrite (the old "
-               "folder is moved aside to <folder>.old-<date>-<time>). Ctrl-C or SIGTERM stops training, saves the "
-               "model, statistics and status.json and prints the --resume command. User errors print one line and "
-               "exit with 2; an interrupted run exits with 130 (SIGINT) or 143 (SIGTERM).")
-    p.add_argument("--algo", help="PPO (default), SAC, TD3, A2C, DDPG or an sb3-contrib name; with --config it must "
-                                  "be the config's algorithm")
+        "model with its statistics and step count; only --total-steps may change) or --overwrite (the old "
+        "folder is moved aside to <folder>.old-<date>-<time>). Ctrl-C or SIGTERM stops training, saves the "
+        "model, statistics and status.json and prints the --resume command. User errors print one line and "
+        "exit with 2; an interrupted run exits with 130 (SIGINT) or 143 (SIGTERM).",
+    )
+    p.add_argument(
+        "--algo",
+        help="PPO (default), SAC, TD3, A2C, DDPG or an sb3-contrib name; with --config it must "
+        "be the config's algorithm",
+    )
     p.add_argument("--env", help=f"registered env id (default {_DEFAULT_ENV}); with --config it must be the config's")
     p.add_argument("--vehicle", help="preset name or TOML path (env_kwargs.vehicle)")
     p.add_argument("--model", help="model1 | model2 | model3 (env_kwargs.model)")
@@ -78,20 +90,37 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-envs", type=int, help="number of envs in the native vector env")
     p.add_argument("--seed", type=int, help="seed (default 0; with --config the config's seed)")
     p.add_argument("--total-steps", type=int, help="environment steps")
-    p.add_argument("--output", help="output folder (default runs/<task>_<algo>_<vehicle>, with _seed<N> for a seed "
-                                    "other than 0; with --config a new folder next to the config's: "
-                                    "<its output>-repeat<k>)")
+    p.add_argument(
+        "--output",
+        help="output folder (default runs/<task>_<algo>_<vehicle>, with _seed<N> for a seed "
+        "other than 0; with --config a new folder next to the config's: "
+        "<its output>-repeat<k>)",
+    )
     p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help=HP_HELP)
-    p.add_argument("--config", help="repeat a run from its config.toml (or run folder): its algorithm, env, seed and "
-                                    "hyperparameters, into a new folder; --seed, --hp, --vehicle, ... override it")
-    p.add_argument("--resume", action="store_true",
-                   help="continue the run in --output from its latest saved model (model.zip or the last checkpoint) "
-                        "with its observation statistics and step count")
-    p.add_argument("--overwrite", action="store_true",
-                   help="start over in a --output that holds a run: the old folder is moved aside whole first")
+    p.add_argument(
+        "--config",
+        help="repeat a run from its config.toml (or run folder): its algorithm, env, seed and "
+        "hyperparameters, into a new folder; --seed, --hp, --vehicle, ... override it",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --output from its latest saved model (model.zip or the last checkpoint) "
+        "with its observation statistics and step count",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start over in a --output that holds a run: the old folder is moved aside whole first",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--then-evaluate", type=int, default=0, metavar="EPISODES",
-                   help="after training, evaluate the best model on this many seeded episodes")
+    p.add_argument(
+        "--then-evaluate",
+        type=int,
+        default=0,
+        metavar="EPISODES",
+        help="after training, evaluate the best model on this many seeded episodes",
+    )
     args = p.parse_args(argv)
 
     if args.then_evaluate < 0:
@@ -107,35 +136,66 @@ def train_main(argv: list[str] | None = None) -> int:
     if args.resume:
         if not args.output:
             raise ConfigError("--resume needs --output RUN, the run folder to continue")
-        given = [flag for flag, value in (("--config", args.config), ("--algo", args.algo), ("--env", args.env),
-                                          ("--seed", args.seed), ("--vehicle", args.vehicle), ("--model", args.model),
-                                          ("--wind", args.wind), ("--n-envs", args.n_envs), ("--hp", args.hp or None))
-                 if value is not None]
+        given = [
+            flag
+            for flag, value in (
+                ("--config", args.config),
+                ("--algo", args.algo),
+                ("--env", args.env),
+                ("--seed", args.seed),
+                ("--vehicle", args.vehicle),
+                ("--model", args.model),
+                ("--wind", args.wind),
+                ("--n-envs", args.n_envs),
+                ("--hp", args.hp or None),
+            )
+            if value is not None
+        ]
         if given:
-            raise ConfigError(f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot "
-                              "be given with it (only --total-steps, to train further)")
+            raise ConfigError(
+                f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot "
+                "be given with it (only --total-steps, to train further)"
+            )
         saved = load_run_config(args.output)
-        config = TrainConfig(algo=saved.algo, env_id=saved.env_id, seed=saved.seed, output=args.output,
-                             hyperparams=apply_overrides(saved.hyperparams, overrides))
+        config = TrainConfig(
+            algo=saved.algo,
+            env_id=saved.env_id,
+            seed=saved.seed,
+            output=args.output,
+            hyperparams=apply_overrides(saved.hyperparams, overrides),
+        )
     elif args.config:
         source = Path(args.config)
         base = TrainConfig.load(source / "config.toml" if source.is_dir() else source)
         if args.algo is not None and algorithm_class(args.algo).__name__ != base.algo:
-            raise ConfigError(f"--algo {args.algo} differs from the algorithm of {args.config} ({base.algo}); "
-                              "leave --algo out to repeat the run, or train a new one without --config")
+            raise ConfigError(
+                f"--algo {args.algo} differs from the algorithm of {args.config} ({base.algo}); "
+                "leave --algo out to repeat the run, or train a new one without --config"
+            )
         if args.env is not None and args.env != base.env_id:
-            raise ConfigError(f"--env {args.env} differs from the env of {args.config} ({base.env_id}); "
-                              "leave --env out to repeat the run, or train a new one without --config")
-        config = TrainConfig(algo=base.algo, env_id=base.env_id, seed=base.seed if args.seed is None else args.seed,
-                             output=args.output or new_run_folder(base.output),
-                             hyperparams=apply_overrides(base.hyperparams, overrides))
+            raise ConfigError(
+                f"--env {args.env} differs from the env of {args.config} ({base.env_id}); "
+                "leave --env out to repeat the run, or train a new one without --config"
+            )
+        config = TrainConfig(
+            algo=base.algo,
+            env_id=base.env_id,
+            seed=base.seed if args.seed is None else args.seed,
+            output=args.output or new_run_folder(base.output),
+            hyperparams=apply_overrides(base.hyperparams, overrides),
+        )
     else:
         algo, env_id, seed = args.algo or "PPO", args.env or _DEFAULT_ENV, args.seed or 0
         task = env_id.split("/")[-1].split("-v")[0].lower()
         vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
         output = args.output or f"runs/{task}_{algo.lower()}_{vehicle}" + (f"_seed{seed}" if seed else "")
-        config = TrainConfig(algo=algo, env_id=env_id, seed=seed, output=output,
-                             hyperparams=apply_overrides(load_hyperparams(algo, env_id), overrides))
+        config = TrainConfig(
+            algo=algo,
+            env_id=env_id,
+            seed=seed,
+            output=output,
+            hyperparams=apply_overrides(load_hyperparams(algo, env_id), overrides),
+        )
     try:
         out = train(config, progress_bar=not args.no_progress, resume=args.resume, overwrite=args.overwrite)
     except KeyboardInterrupt:  # before training started, or a second Ctrl-C while stopping
@@ -144,9 +204,15 @@ def train_main(argv: list[str] | None = None) -> int:
         from multirotor_gym.training.train import STATUS_FILE, resume_command
 
         started = Path(config.output, STATUS_FILE).is_file()
-        print("multirotor-gym train: aborted" + (f" without saving; {config.output} keeps its checkpoints (resume "
-                                                  f"with: {resume_command(config.output)})" if started else ""),
-              file=sys.stderr)
+        print(
+            "multirotor-gym train: aborted"
+            + (
+                f" without saving; {config.output} keeps its checkpoints (resume with: {resume_command(config.output)})"
+                if started
+                else ""
+            ),
+            file=sys.stderr,
+        )
         return 130
     status = read_status(out)
     if status["state"] == "interrupted":
@@ -175,17 +241,27 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     p.add_argument("--model", action="append", help="evaluate under other model variants (repeatable)")
     p.add_argument("--video", help="record one episode to this folder (mp4 needs moviepy)")
     p.add_argument("--plot", help="save a plot of one episode to this PNG file")
-    p.add_argument("--checkpoints", action="store_true",
-                   help="evaluate every checkpoint (as trained): success against training steps, steps to --target")
+    p.add_argument(
+        "--checkpoints",
+        action="store_true",
+        help="evaluate every checkpoint (as trained): success against training steps, steps to --target",
+    )
     p.add_argument("--target", type=float, default=0.95, help="success rate that counts as solved (with --checkpoints)")
     p.add_argument("--curve", help="with --checkpoints: save success against steps to this PNG file")
-    p.add_argument("--panel", action="store_true",
-                   help="robustness panel: the run and the cascaded baseline over the fixed conditions of "
-                        "multirotor_gym.training.panel (randomization, noise, wind, models, vehicles, longer episodes)")
+    p.add_argument(
+        "--panel",
+        action="store_true",
+        help="robustness panel: the run and the cascaded baseline over the fixed conditions of "
+        "multirotor_gym.training.panel (randomization, noise, wind, models, vehicles, longer episodes)",
+    )
     p.add_argument("--panel-json", metavar="PATH", help="with --panel: also write the rows as JSON to PATH")
-    p.add_argument("--panel-baseline", choices=["flown", "trained", "none"], default="flown",
-                   help="with --panel: build the baseline for each row's vehicle and model (flown, default), "
-                        "for the run's (trained), or leave it out (none)")
+    p.add_argument(
+        "--panel-baseline",
+        choices=["flown", "trained", "none"],
+        default="flown",
+        help="with --panel: build the baseline for each row's vehicle and model (flown, default), "
+        "for the run's (trained), or leave it out (none)",
+    )
     args = p.parse_args(argv)
     if not 0 < args.target <= 1:
         raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
@@ -239,19 +315,40 @@ def _evaluate_panel(args) -> int:
     from multirotor_gym.training.panel import evaluate_run_panel, format_panel, nominal_kwargs, panel_json
 
     baseline = None if args.panel_baseline == "none" else args.panel_baseline
-    print(f"robustness panel of {args.run} ({args.which} model), {args.episodes} seeded episodes per row "
-          f"(seeds {args.seed}..)", flush=True)
-    config, rows = evaluate_run_panel(args.run, args.which, episodes=args.episodes, seed=args.seed,
-                                      baseline=baseline, progress=lambda line: print(line, flush=True))
-    print(f"\n{config.algo} on {config.env_id}; nominal env_kwargs (the run's without randomize, obs_noise, "
-          f"wind): {nominal_kwargs(config.env_kwargs)}; {args.episodes} seeded episodes per row (seeds {args.seed}..)")
+    print(
+        f"robustness panel of {args.run} ({args.which} model), {args.episodes} seeded episodes per row "
+        f"(seeds {args.seed}..)",
+        flush=True,
+    )
+    config, rows = evaluate_run_panel(
+        args.run,
+        args.which,
+        episodes=args.episodes,
+        seed=args.seed,
+        baseline=baseline,
+        progress=lambda line: print(line, flush=True),
+    )
+    print(
+        f"\n{config.algo} on {config.env_id}; nominal env_kwargs (the run's without randomize, obs_noise, "
+        f"wind): {nominal_kwargs(config.env_kwargs)}; {args.episodes} seeded episodes per row (seeds {args.seed}..)"
+    )
     print(format_panel(rows))
     if args.panel_json:
         path = Path(args.panel_json)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(panel_json(rows, run=str(args.run), which=args.which, algo=config.algo,
-                                   env_id=config.env_id, trained_env_kwargs=config.env_kwargs,
-                                   episodes=args.episodes, seed=args.seed, baseline=baseline))
+        path.write_text(
+            panel_json(
+                rows,
+                run=str(args.run),
+                which=args.which,
+                algo=config.algo,
+                env_id=config.env_id,
+                trained_env_kwargs=config.env_kwargs,
+                episodes=args.episodes,
+                seed=args.seed,
+                baseline=baseline,
+            )
+        )
         print(f"rows written to {path}")
     return 1 if any(r.status == "failed" for r in rows) else 0
 
@@ -270,8 +367,9 @@ def _evaluate_checkpoints(args) -> int:
     rows, curve = [], []
     for steps, _, _ in found:
         model, normalize_obs, config = load_policy(args.run, steps)
-        summary = evaluate_policy_fn(config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed,
-                                     **config.env_kwargs)
+        summary = evaluate_policy_fn(
+            config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed, **config.env_kwargs
+        )
         rows.append((f"{steps:,} steps", summary))
         curve.append((steps, summary["success_rate"]))
         print(f"{steps:>12,} steps: {100 * summary['success_rate']:5.1f}% success", flush=True)
@@ -295,8 +393,12 @@ def _evaluate_checkpoints(args) -> int:
         fig, ax = plt.subplots(figsize=(6, 3.5))
         ax.plot([c[0] / 1e6 for c in curve], [100 * c[1] for c in curve], "o-")
         ax.axhline(100 * args.target, color="grey", ls="--", lw=1)
-        ax.set(xlabel="training steps [millions]", ylabel="success [%]", ylim=(-2, 102),
-               title=f"{config.algo} {config.env_id.split('/')[-1]} {config.env_kwargs.get('vehicle', 'quad_x')}")
+        ax.set(
+            xlabel="training steps [millions]",
+            ylabel="success [%]",
+            ylim=(-2, 102),
+            title=f"{config.algo} {config.env_id.split('/')[-1]} {config.env_kwargs.get('vehicle', 'quad_x')}",
+        )
         ax.grid(alpha=0.3)
         fig.tight_layout()
         fig.savefig(args.curve, dpi=120)
@@ -328,8 +430,15 @@ def _record(config, model, normalize_obs, args) -> None:
     if args.plot:
         from multirotor_gym.rendering import plot_episode
 
-        plot_episode(np.array(times), np.array(states), np.array(actions), np.array(rewards),
-                     spec=env.unwrapped.vehicle, targets=np.array(targets), path=args.plot)
+        plot_episode(
+            np.array(times),
+            np.array(states),
+            np.array(actions),
+            np.array(rewards),
+            spec=env.unwrapped.vehicle,
+            targets=np.array(targets),
+            path=args.plot,
+        )
         print(f"plot saved to {args.plot}")
 
 

@@ -12,7 +12,8 @@ match the native env's same-step autoreset, so no extra simulation is needed.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -28,8 +29,9 @@ from multirotor_gym.envs.vector import MultirotorVectorEnv, check_seed
 class SB3VecEnv(VecEnv):
     """Wrap a `MultirotorVectorEnv` (or build one from an env id) for SB3."""
 
-    def __init__(self, env: MultirotorVectorEnv | str, num_envs: int = 1, seed: int | None = None,
-                 **kwargs: Any) -> None:
+    def __init__(
+        self, env: MultirotorVectorEnv | str, num_envs: int = 1, seed: int | None = None, **kwargs: Any
+    ) -> None:
         if isinstance(env, str):
             env = gym.make_vec(env, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
         base = env.unwrapped if hasattr(env, "unwrapped") else env
@@ -76,7 +78,7 @@ class SB3VecEnv(VecEnv):
     def close(self) -> None:
         self.venv.close()
 
-    def seed(self, seed: int | None = None) -> Sequence[None | int]:
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
         if seed is not None:
             seed = check_seed(seed, "seed")  # here, not at the next reset()
         self._seed = seed

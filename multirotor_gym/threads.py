@@ -54,6 +54,7 @@ same result to the bit).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from dataclasses import asdict, dataclass, field
@@ -109,7 +110,9 @@ def available_layers() -> list[str]:
                 from numba.np.ufunc.parallel import _check_tbb_version_compatible
 
                 _check_tbb_version_compatible()
-            importlib.import_module(f"numba.np.ufunc.{layer}pool" if layer != "workqueue" else "numba.np.ufunc.workqueue")
+            importlib.import_module(
+                f"numba.np.ufunc.{layer}pool" if layer != "workqueue" else "numba.np.ufunc.workqueue"
+            )
         except (ImportError, OSError, ValueError):
             continue
         found.append(layer)
@@ -171,8 +174,11 @@ def _layer(argument: str | None) -> tuple[str, str]:
 
 def _apply_wait_policy(policy: str) -> str:
     ours = bool(_state.get("wait_set"))
-    user = {k: os.environ[k] for k in _OPENMP_WAIT_VARS
-            if os.environ.get(k, "").strip() and not (ours and k in _OUR_WAIT_VARS)}
+    user = {
+        k: os.environ[k]
+        for k in _OPENMP_WAIT_VARS
+        if os.environ.get(k, "").strip() and not (ours and k in _OUR_WAIT_VARS)
+    }
     if user:
         return "user: " + ", ".join(f"{k}={v}" for k, v in user.items())
     loaded = openmp_loaded()
@@ -230,8 +236,10 @@ class ThreadSettings:
     def line(self) -> str:
         """One line for a training log."""
         torch = "not installed" if self.torch_threads is None else self.torch_threads
-        text = (f"threads: {self.cores} cores available; numba {self.numba_threads} ({self.threading_layer} layer), "
-                f"torch {torch}, OpenMP wait {self.wait_policy}")
+        text = (
+            f"threads: {self.cores} cores available; numba {self.numba_threads} ({self.threading_layer} layer), "
+            f"torch {torch}, OpenMP wait {self.wait_policy}"
+        )
         given = sorted({s for s in self.sources.values() if s != "auto"})
         if given:
             text += f" [set by {', '.join(given)}]"
@@ -273,23 +281,27 @@ def _count(name: str, argument, env_name: str, automatic: int) -> tuple[int, str
     return (value, env_name) if value is not None else (automatic, "auto")
 
 
-def configure_threads(numba_threads: int | None = None, torch_threads: int | None = None,
-                      threading_layer: str | None = None, wait_policy: str | None = None,
-                      torch: bool = True) -> ThreadSettings:
+def configure_threads(
+    numba_threads: int | None = None,
+    torch_threads: int | None = None,
+    threading_layer: str | None = None,
+    wait_policy: str | None = None,
+    torch: bool = True,
+) -> ThreadSettings:
     """Set numba's and torch's thread counts and numba's threading layer; returns the
     settings read back from the libraries (`ThreadSettings.line` for a log).
 
-    Arguments left at None come from the environment variables of the module
-    docstring, else the automatic choice: numba and torch on every available core
-    (numba capped by its pool, ``NUMBA_NUM_THREADS``; torch on 1 thread where
-    passive waiting could not be set), the workqueue layer, passive OpenMP waiting. The wait policy reaches an OpenMP runtime only if it is
-    set before that runtime loads (importing `multirotor_gym` before torch does it),
-    the threading layer only before numba's threads start (the first parallel
-    kernel); the report says what is in force either way. numba's threads are
-    started here, before torch's count is applied, because numba's OpenMP layer
-    resets the OpenMP thread count it shares with torch when it starts. Everything
-    is validated before anything is applied. ``torch=False`` leaves torch alone
-    (and unimported)."""
+    Arguments left at None come from the environment variables of the module docstring,
+    else the automatic choice: numba and torch on every available core (numba capped by
+    its pool, ``NUMBA_NUM_THREADS``; torch on 1 thread where passive waiting could not
+    be set), the workqueue layer, passive OpenMP waiting. The wait policy reaches an
+    OpenMP runtime only if it is set before that runtime loads (importing
+    `multirotor_gym` before torch does it), the threading layer only before numba's
+    threads start (the first parallel kernel); the report says what is in force either
+    way. numba's threads are started here, before torch's count is applied, because
+    numba's OpenMP layer resets the OpenMP thread count it shares with torch when it
+    starts. Everything is validated before anything is applied. ``torch=False`` leaves
+    torch alone (and unimported)."""
     import numba
     from numba.np.ufunc import parallel
 
@@ -305,10 +317,8 @@ def configure_threads(numba_threads: int | None = None, torch_threads: int | Non
     early = apply_early_defaults(wait_policy, threading_layer)  # before torch loads its OpenMP runtime
     torch_module = None
     if torch:
-        try:
+        with contextlib.suppress(ImportError):
             import torch as torch_module
-        except ImportError:
-            pass
     sources["threading_layer"] = layer_source
     sources["wait_policy"] = early["wait_source"]
     _start_numba_threads()
@@ -327,10 +337,19 @@ def configure_threads(numba_threads: int | None = None, torch_threads: int | Non
         if torch_source == "auto" and torch_count > 1 and not _waits_quietly(early["wait"]):
             # torch's OpenMP threads would spin after every operation: one thread has none
             torch_count = 1
-            notes.append("torch on 1 thread: its OpenMP runtime was loaded before the passive wait policy "
-                         "could be set (import multirotor_gym before torch)")
+            notes.append(
+                "torch on 1 thread: its OpenMP runtime was loaded before the passive wait policy "
+                "could be set (import multirotor_gym before torch)"
+            )
         torch_module.set_num_threads(torch_count)
         torch_in_force = torch_module.get_num_threads()
-    return ThreadSettings(cores=cores, numba_threads=numba.get_num_threads(), numba_pool=pool,
-                          threading_layer=layer, torch_threads=torch_in_force, wait_policy=early["wait"],
-                          sources=sources, notes=tuple(notes))
+    return ThreadSettings(
+        cores=cores,
+        numba_threads=numba.get_num_threads(),
+        numba_pool=pool,
+        threading_layer=layer,
+        torch_threads=torch_in_force,
+        wait_policy=early["wait"],
+        sources=sources,
+        notes=tuple(notes),
+    )

@@ -109,8 +109,13 @@ class _CTBRMap(_RotorSpeedMap):
         h = omega @ self.inertia.T
         accel = self.rate_gain * error + self.rate_integral_gain * integral
         moment = accel @ self.inertia.T + np.cross(omega, h)
-        result = self.allocator(thrust, moment, v_air=sim.air_velocity, rotor_speed=sim.rotor_speed,
-                                response_time=self.speed_loop.open_loop_time_constant)
+        result = self.allocator(
+            thrust,
+            moment,
+            v_air=sim.air_velocity,
+            rotor_speed=sim.rotor_speed,
+            response_time=self.speed_loop.open_loop_time_constant,
+        )
         return self.speeds_to_action(result.rotor_speed), integral
 
     def commit(self, pending) -> None:
@@ -122,12 +127,17 @@ def _gains(name, value, low, high, unit, open_low=False) -> np.ndarray:
     try:
         arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (3,)).copy()
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number or 3 numbers (p, q, r) in {'(' if open_low else '['}"
-                         f"{low:g}, {high:g}] {unit}, got {value!r}") from None
-    if isinstance(value, bool) or not (np.all(np.isfinite(arr)) and np.all(arr <= high)
-                                       and np.all(arr > low if open_low else arr >= low)):
-        raise ValueError(f"{name} must be a number or 3 numbers (p, q, r) in {'(' if open_low else '['}"
-                         f"{low:g}, {high:g}] {unit}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a number or 3 numbers (p, q, r) in {'(' if open_low else '['}"
+            f"{low:g}, {high:g}] {unit}, got {value!r}"
+        ) from None
+    if isinstance(value, bool) or not (
+        np.all(np.isfinite(arr)) and np.all(arr <= high) and np.all(arr > low if open_low else arr >= low)
+    ):
+        raise ValueError(
+            f"{name} must be a number or 3 numbers (p, q, r) in {'(' if open_low else '['}"
+            f"{low:g}, {high:g}] {unit}, got {value!r}"
+        )
     return arr
 
 
@@ -182,8 +192,13 @@ class CTBRAction(_MapActionWrapper):
         rate_integral_gain: K_i [rad/s^2] per axis, in [0, 1e5].
     """
 
-    def __init__(self, env: gym.Env, rate_max=(6.0, 6.0, 3.0), rate_gain=(20.0, 20.0, 10.0),
-                 rate_integral_gain=(100.0, 100.0, 25.0)) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        rate_max=(6.0, 6.0, 3.0),
+        rate_gain=(20.0, 20.0, 10.0),
+        rate_integral_gain=(100.0, 100.0, 25.0),
+    ) -> None:
         super().__init__(env)
         self._map = _CTBRMap(_engine(env), rate_max, rate_gain, rate_integral_gain)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
@@ -202,8 +217,9 @@ class VectorRotorSpeedAction(_VectorMapActionWrapper):
 class VectorCTBRAction(_VectorMapActionWrapper):
     """`CTBRAction` for the native vector env."""
 
-    def __init__(self, env, rate_max=(6.0, 6.0, 3.0), rate_gain=(20.0, 20.0, 10.0),
-                 rate_integral_gain=(100.0, 100.0, 25.0)) -> None:
+    def __init__(
+        self, env, rate_max=(6.0, 6.0, 3.0), rate_gain=(20.0, 20.0, 10.0), rate_integral_gain=(100.0, 100.0, 25.0)
+    ) -> None:
         super().__init__(env)
         self._map = _CTBRMap(_engine(env), rate_max, rate_gain, rate_integral_gain)
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)

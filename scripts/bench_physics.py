@@ -59,21 +59,40 @@ def numpy_derivative(spec, x, volt):
     wi = w + p * yi - q * xi
     hub = -c.CHmux * R * om - c.CHmu0mux * nu0 + c.CHmux2 * vx - c.CHmuxmuz * wi
     X, Y = k2 * u * hub, k2 * v * hub
-    Z = k2 * (-c.CT0 * R**2 * om**2 + c.CTmu0 * R * nu0 * om - c.CTmux * R * vx * om + c.CTmuz * R * om * wi
-              - c.CTmux2 * vx**2)
+    Z = k2 * (
+        -c.CT0 * R**2 * om**2
+        + c.CTmu0 * R * nu0 * om
+        - c.CTmux * R * vx * om
+        + c.CTmuz * R * om * wi
+        - c.CTmux2 * vx**2
+    )
     roll = -c.CRmux * R * om + c.CRmu0mux * nu0 - c.CRmux2 * vx + c.CRmuxmuz * wi
     L, M = k3 * u * roll, k3 * v * roll
-    N = k3 * (c.CQ0 * R**2 * om**2 + c.CQmu0 * R * nu0 * om - c.CQmux * R * vx * om + c.CQmuz * R * om * wi
-              - c.CQmu02 * nu0**2 + c.CQmux2 * vx**2 - c.CQmuz2 * wi**2 + c.CQmu0mux * nu0 * vx
-              - c.CQmu0muz * nu0 * wi + c.CQmuxmuz * vx * wi)
+    N = k3 * (
+        c.CQ0 * R**2 * om**2
+        + c.CQmu0 * R * nu0 * om
+        - c.CQmux * R * vx * om
+        + c.CQmuz * R * om * wi
+        - c.CQmu02 * nu0**2
+        + c.CQmux2 * vx**2
+        - c.CQmuz2 * wi**2
+        + c.CQmu0mux * nu0 * vx
+        - c.CQmu0muz * nu0 * wi
+        + c.CQmuxmuz * vx * wi
+    )
     vm = np.clip(volt, spec.voltage_min, spec.voltage_max)
     acc = (-(spec.k_t * spec.k_v / spec.R_m) * om + spec.k_t / spec.R_m * vm - N) / spec.spin_inertia
     acc = np.where((om <= 0) & (acc < 0), 0.0, acc)
     jz = spec.spin_inertia
     F = np.stack([X.sum(1), Y.sum(1), Z.sum(1)], 1)
-    Mom = np.stack([(-sg * L + yi * Z - zi * Y).sum(1) - jz * q[:, 0] * (sg * om).sum(1),
-                    (-sg * M + zi * X - xi * Z).sum(1) + jz * p[:, 0] * (sg * om).sum(1),
-                    (-sg * N + xi * Y - yi * X).sum(1) - jz * (sg * acc).sum(1)], 1)
+    Mom = np.stack(
+        [
+            (-sg * L + yi * Z - zi * Y).sum(1) - jz * q[:, 0] * (sg * om).sum(1),
+            (-sg * M + zi * X - xi * Z).sum(1) + jz * p[:, 0] * (sg * om).sum(1),
+            (-sg * N + xi * Y - yi * X).sum(1) - jz * (sg * acc).sum(1),
+        ],
+        1,
+    )
     vb = x[:, 3:6]
     speed = np.linalg.norm(vb, axis=1, keepdims=True)
     F = F - 0.5 * rho * speed * spec.drag_area * vb
@@ -141,8 +160,9 @@ def main() -> None:
         print(f"{b:>6} | {w_rotor:>14,.0f} {w_compact:>12,.0f} | {s_numba:>14,.0f} {s_numpy:>14,.0f}")
 
     # The numpy reference integrates the same equations: check it, so the comparison is fair.
-    xb = np.tile(tr.state, (8, 1)) + np.concatenate([np.zeros((8, 10)), rng.normal(0, 0.5, (8, 3)),
-                                                     rng.normal(0, 20, (8, n))], 1)
+    xb = np.tile(tr.state, (8, 1)) + np.concatenate(
+        [np.zeros((8, 10)), rng.normal(0, 0.5, (8, 3)), rng.normal(0, 20, (8, n))], 1
+    )
     ref = numpy_rk4(spec, xb, np.tile(tr.voltage, (8, 1)), dt)
     got = step(spec, xb, tr.voltage, dt)
     print(f"numpy reference vs kernel after one step: max |diff| = {np.abs(ref - got).max():.2e}")
@@ -152,9 +172,13 @@ def main() -> None:
     x1b, v1 = x1[None].copy(), tr.voltage[None].copy()
     w1, p1, k1 = np.zeros((1, 3)), batch_params(params_of(spec), 1), np.empty((1, 5, x1.size))
     single_raw = rate(lambda: step_inplace(x1b, v1, w1, p1, dt, 1, k1), 1, args.seconds)
-    print(f"single vehicle, one RK4 step: {1e6 / single_public:.2f} us via step(), "
-          f"{1e6 / single_raw:.2f} us via step_inplace()")
-    print(f"import multirotor_gym + first step (fresh interpreter, warm cache): {first_step_seconds(args.vehicle):.2f} s")
+    print(
+        f"single vehicle, one RK4 step: {1e6 / single_public:.2f} us via step(), "
+        f"{1e6 / single_raw:.2f} us via step_inplace()"
+    )
+    print(
+        f"import multirotor_gym + first step (fresh interpreter, warm cache): {first_step_seconds(args.vehicle):.2f} s"
+    )
     b = 4096
     state_bytes = b * (13 + n) * 8
     temp_bytes = b * 5 * (13 + n) * 8 + b * params_of(spec).size * 8 + b * (n + 3) * 8

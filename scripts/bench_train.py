@@ -50,8 +50,13 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 # A CPU-bound process that also ends when this script does (its parent changes).
-BUSY_LOOP = "import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n    for _ in range(1_000_000):\n        pass\n"
-LEGACY = {"name": "legacy", "env": {"MULTIROTOR_GYM_THREADING_LAYER": "default", "MULTIROTOR_GYM_WAIT_POLICY": "default"}}
+BUSY_LOOP = (
+    "import os\nparent = os.getppid()\nwhile os.getppid() == parent:\n    for _ in range(1_000_000):\n        pass\n"
+)
+LEGACY = {
+    "name": "legacy",
+    "env": {"MULTIROTOR_GYM_THREADING_LAYER": "default", "MULTIROTOR_GYM_WAIT_POLICY": "default"},
+}
 
 
 # ----------------------------------------------------------------------------- child
@@ -80,7 +85,7 @@ def _child(spec: dict, steps: int, env_id: str, overrides: list[str]) -> dict:
     wall_start = time.perf_counter()
     load_start = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     if spec["name"] == "legacy":
-        import torch  # noqa: F401  (as before: torch first, then the package, then one torch thread)
+        import torch
 
         import multirotor_gym  # noqa: F401
 
@@ -226,8 +231,12 @@ def versions() -> str:
 def _spec(layer: str, nb: int, tt: int, wait: str) -> dict:
     return {
         "name": f"{layer} nb{nb} t{tt}" + ("" if wait == "passive" else f" {wait}"),
-        "env": {"MULTIROTOR_GYM_THREADING_LAYER": layer, "MULTIROTOR_GYM_NUMBA_THREADS": str(nb),
-                "MULTIROTOR_GYM_TORCH_THREADS": str(tt), "MULTIROTOR_GYM_WAIT_POLICY": wait},
+        "env": {
+            "MULTIROTOR_GYM_THREADING_LAYER": layer,
+            "MULTIROTOR_GYM_NUMBA_THREADS": str(nb),
+            "MULTIROTOR_GYM_TORCH_THREADS": str(tt),
+            "MULTIROTOR_GYM_WAIT_POLICY": wait,
+        },
     }
 
 
@@ -271,21 +280,41 @@ def wait_for_quiet(limit: float, threshold: float = 0.25, seconds: int = 3) -> f
 
 
 def run_one(spec: dict, background: int, args) -> dict:
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith("MULTIROTOR_GYM_") and k not in ("OMP_WAIT_POLICY", "KMP_BLOCKTIME", "GOMP_SPINCOUNT",
-                                                                "NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS",
-                                                                "OMP_NUM_THREADS")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if not k.startswith("MULTIROTOR_GYM_")
+        and k
+        not in (
+            "OMP_WAIT_POLICY",
+            "KMP_BLOCKTIME",
+            "GOMP_SPINCOUNT",
+            "NUMBA_THREADING_LAYER",
+            "NUMBA_NUM_THREADS",
+            "OMP_NUM_THREADS",
+        )
+    }
     env.update(spec["env"])
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     waited = wait_for_quiet(args.wait_quiet) if args.wait_quiet > 0 else 0.0
-    busy = [subprocess.Popen([sys.executable, "-c", BUSY_LOOP], start_new_session=args.background_session == "new")
-            for _ in range(background)]
+    busy = [
+        subprocess.Popen([sys.executable, "-c", BUSY_LOOP], start_new_session=args.background_session == "new")
+        for _ in range(background)
+    ]
     env["BENCH_TRAIN_BACKGROUND_PIDS"] = ",".join(str(p.pid) for p in busy)
     try:
         if busy:
             time.sleep(0.5)
-        cmd = [sys.executable, __file__, "--child", json.dumps({"name": spec["name"]}), "--steps", str(args.steps),
-               "--env", args.env] + [f"--hp={text}" for text in args.hp]
+        cmd = [
+            sys.executable,
+            __file__,
+            "--child",
+            json.dumps({"name": spec["name"]}),
+            "--steps",
+            str(args.steps),
+            "--env",
+            args.env,
+        ] + [f"--hp={text}" for text in args.hp]
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=args.timeout, cwd=ROOT)
     finally:
         for p in busy:
@@ -305,8 +334,10 @@ def _others(r: dict) -> str:
 
 def table(results: list[dict]) -> str:
     alone = {(r["name"], r["repeat"]): r["steps_per_s"] for r in results if r["background"] == 0}
-    head = (f"{'setting':<22} {'bg':>2} {'rep':>3} {'steps/s':>8} {'kept':>5} {'env':>6} {'wrap':>6} {'infer':>6} "
-            f"{'other':>6} {'update':>7} {'cpu/wall':>8} {'others':>6}  torch threads, layer")
+    head = (
+        f"{'setting':<22} {'bg':>2} {'rep':>3} {'steps/s':>8} {'kept':>5} {'env':>6} {'wrap':>6} {'infer':>6} "
+        f"{'other':>6} {'update':>7} {'cpu/wall':>8} {'others':>6}  torch threads, layer"
+    )
     lines = [head, "-" * len(head)]
     for r in results:
         ref = alone.get((r["name"], r["repeat"]))
@@ -316,7 +347,8 @@ def table(results: list[dict]) -> str:
             f"{r['name']:<22} {r['background']:>2} {r['repeat']:>3} {r['steps_per_s']:>8,.0f} {kept:>5} "
             + " ".join(f"{share[k]:>6.0%}" for k in ("env", "wrap", "infer", "other"))
             + f" {share['update']:>7.0%} {r['cpu_s_per_wall_s']:>8.2f} {_others(r):>6}  "
-            f"{','.join(map(str, r['torch_threads_seen']))}, {r['layer']}")
+            f"{','.join(map(str, r['torch_threads_seen']))}, {r['layer']}"
+        )
     return "\n".join(lines)
 
 
@@ -329,19 +361,36 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--torch-threads", default="1,2")
     p.add_argument("--waits", default="passive", help="OpenMP wait policies: passive, default (comma-separated)")
     p.add_argument("--background", default="0,1", help="busy background processes, comma-separated")
-    p.add_argument("--background-session", choices=("new", "same"), default="new",
-                   help="start the busy process in a session of its own (default: like work started elsewhere; "
-                        "its own scheduling group where the kernel groups by session, sched_autogroup) or in "
-                        "this script's session (competes thread by thread with the training)")
-    p.add_argument("--wait-quiet", type=float, default=0.0, metavar="SECONDS",
-                   help="before each run, wait up to this long for 3 s of idle machine (for figures on shared machines)")
-    p.add_argument("--settings", help="instead of the grid: comma-separated layer/numba/torch[/wait], legacy or "
-                                      "auto (multirotor_gym.threads' automatic choice), e.g. legacy,auto,omp/2/2/default")
+    p.add_argument(
+        "--background-session",
+        choices=("new", "same"),
+        default="new",
+        help="start the busy process in a session of its own (default: like work started elsewhere; "
+        "its own scheduling group where the kernel groups by session, sched_autogroup) or in "
+        "this script's session (competes thread by thread with the training)",
+    )
+    p.add_argument(
+        "--wait-quiet",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="before each run, wait up to this long for 3 s of idle machine (for figures on shared machines)",
+    )
+    p.add_argument(
+        "--settings",
+        help="instead of the grid: comma-separated layer/numba/torch[/wait], legacy or "
+        "auto (multirotor_gym.threads' automatic choice), e.g. legacy,auto,omp/2/2/default",
+    )
     p.add_argument("--repeat", type=int, default=1)
     p.add_argument("--no-legacy", dest="legacy", action="store_false", help="leave out the setting before this script")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per configuration")
-    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a hyperparameter of the recipe (as multirotor-gym train --hp), e.g. n_envs=16")
+    p.add_argument(
+        "--hp",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a hyperparameter of the recipe (as multirotor-gym train --hp), e.g. n_envs=16",
+    )
     p.add_argument("--json", help="write the results here")
     p.add_argument("--child", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -363,23 +412,31 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine()}")
     print(f"software: {versions()}; numba threading layers available: {', '.join(available_layers())}")
     print(f"command: {shlex.join([Path(sys.executable).name, *sys.argv])}")
-    print(f"recipe: PPO {args.env} from agents/hyperparams/ppo.toml; {args.steps} measured steps per run "
-          f"after one warm-up rollout; background: {loads} busy processes ({args.background_session} session)",
-          flush=True)
+    print(
+        f"recipe: PPO {args.env} from agents/hyperparams/ppo.toml; {args.steps} measured steps per run "
+        f"after one warm-up rollout; background: {loads} busy processes ({args.background_session} session)",
+        flush=True,
+    )
     results = []
     total = len(specs) * len(loads) * args.repeat
     for rep in range(args.repeat):
         for spec in specs:
             for load in loads:
                 start = time.perf_counter()
-                print(f"[{len(results) + 1}/{total}] {spec['name']}, background {load}, repeat {rep} ...",
-                      end=" ", flush=True)
+                print(
+                    f"[{len(results) + 1}/{total}] {spec['name']}, background {load}, repeat {rep} ...",
+                    end=" ",
+                    flush=True,
+                )
                 r = run_one(spec, load, args)
                 r["repeat"] = rep
                 results.append(r)
-                print(f"{r['steps_per_s']:,.0f} steps/s ({time.perf_counter() - start:.0f} s; numba "
-                      f"{r['numba_threads']} on {r['layer']}, torch {','.join(map(str, r['torch_threads_seen']))}, "
-                      f"other work {_others(r) or '?'} cores)", flush=True)
+                print(
+                    f"{r['steps_per_s']:,.0f} steps/s ({time.perf_counter() - start:.0f} s; numba "
+                    f"{r['numba_threads']} on {r['layer']}, torch {','.join(map(str, r['torch_threads_seen']))}, "
+                    f"other work {_others(r) or '?'} cores)",
+                    flush=True,
+                )
     print()
     print(table(results))
     if args.json:

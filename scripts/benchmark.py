@@ -37,12 +37,15 @@ def main() -> None:
             summary = evaluate_policy_fn(env_id, policy, args.episodes, args.seed, vehicle=vehicle)
             name = f"{env_id.split('/')[1]} {vehicle} cascaded"
             rows.append((name, summary))
-            print(f"{name}: {100 * summary['success_rate']:.0f}% success ({time.perf_counter() - start:.0f} s)",
-                  flush=True)
+            print(
+                f"{name}: {100 * summary['success_rate']:.0f}% success ({time.perf_counter() - start:.0f} s)",
+                flush=True,
+            )
     for run in args.runs:
         model, normalize_obs, config = load_policy(run)
-        summary = evaluate_policy_fn(config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed,
-                                     **config.env_kwargs)
+        summary = evaluate_policy_fn(
+            config.env_id, policy_fn(model, normalize_obs), args.episodes, args.seed, **config.env_kwargs
+        )
         vehicle = config.env_kwargs.get("vehicle", "quad_x")
         rows.append((f"{config.env_id.split('/')[1]} {vehicle} {config.algo}", summary))
     print(f"\n{args.episodes} seeded episodes per row (seeds {args.seed}..)")

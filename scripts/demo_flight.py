@@ -57,12 +57,16 @@ def main() -> None:
 
     spec = get_vehicle(args.vehicle)
     hover = trim(spec)
-    print(f"{spec.name}: hover trim Omega = {hover.rotor_speed.round(1)} rad/s, "
-          f"v = {hover.voltage.round(2)} V, thrust {hover.thrust:.2f} N = weight {spec.weight:.2f} N")
+    print(
+        f"{spec.name}: hover trim Omega = {hover.rotor_speed.round(1)} rad/s, "
+        f"v = {hover.voltage.round(2)} V, thrust {hover.thrust:.2f} N = weight {spec.weight:.2f} N"
+    )
     for v in (6.0, 12.0, 18.0):
         t = trim(spec, v)
-        print(f"  trim at {v:4.1f} m/s: pitch {np.degrees(t.pitch):6.1f} deg, mean Omega {t.rotor_speed.mean():6.1f} "
-              f"rad/s, mean voltage {t.voltage.mean():5.2f} V")
+        print(
+            f"  trim at {v:4.1f} m/s: pitch {np.degrees(t.pitch):6.1f} deg, mean Omega {t.rotor_speed.mean():6.1f} "
+            f"rad/s, mean voltage {t.voltage.mean():5.2f} V"
+        )
     controller = CascadedController(spec, control_hz=CONTROL_HZ)
     x = hover.state.copy()
     x[POSITION] = [0.0, 0.0, -10.0]
@@ -93,8 +97,9 @@ def main() -> None:
 
     from multirotor_gym.rendering import plot_episode
 
-    plot_episode(np.array(times), np.array(states), actions=np.array(volts), spec=spec,
-                 targets=np.array(targets), path=args.out)
+    plot_episode(
+        np.array(times), np.array(states), actions=np.array(volts), spec=spec, targets=np.array(targets), path=args.out
+    )
     print(f"plot saved to {args.out}")
 
 

@@ -73,8 +73,17 @@ def _huge(rng, step, n, k):  # far outside [-1, 1]: must be clipped
 #: Action modes: f(rng, step, num_rotors, k) -> (k, num_rotors) actions. "controller" (the
 #: cascaded baseline on the true state, so that some episodes survive to the time limit) is
 #: computed by the runners for its rows.
-ACTION_MODES = {"random": _random, "small": _small, "bang_bang": _bang_bang, "alternating": _alternating,
-                "full": _full, "off": _off, "flip": _flip, "huge": _huge, "controller": None}
+ACTION_MODES = {
+    "random": _random,
+    "small": _small,
+    "bang_bang": _bang_bang,
+    "alternating": _alternating,
+    "full": _full,
+    "off": _off,
+    "flip": _flip,
+    "huge": _huge,
+    "controller": None,
+}
 
 
 def _controller(env):
@@ -82,6 +91,7 @@ def _controller(env):
 
     base = env.unwrapped
     return ControllerPolicy(base.batch.sim.spec, control_hz=1.0 / base.batch.sim.control_dt)
+
 
 #: Environment settings fuzzed: everything hard at once.
 HARD = dict(wind="severe", randomize=True, obs_noise=0.05)
@@ -107,12 +117,25 @@ class Stats:
     @property
     def failures(self) -> int:
         ordered = self.crashes == 0 or self.min_surviving > self.max_crash
-        return (len(self.exceptions) + self.nonfinite_obs + self.out_of_space + self.nonfinite_reward
-                + self.below_crash + (0 if ordered else 1))
+        return (
+            len(self.exceptions)
+            + self.nonfinite_obs
+            + self.out_of_space
+            + self.nonfinite_reward
+            + self.below_crash
+            + (0 if ordered else 1)
+        )
 
-    def add(self, other: "Stats") -> None:
-        for name in ("steps", "episodes", "crashes", "nonfinite_obs", "out_of_space", "nonfinite_reward",
-                     "below_crash"):
+    def add(self, other: Stats) -> None:
+        for name in (
+            "steps",
+            "episodes",
+            "crashes",
+            "nonfinite_obs",
+            "out_of_space",
+            "nonfinite_reward",
+            "below_crash",
+        ):
             setattr(self, name, getattr(self, name) + getattr(other, name))
         self.exceptions += other.exceptions
         self.min_surviving = min(self.min_surviving, other.min_surviving)
@@ -137,11 +160,13 @@ class Stats:
             self.max_crash = max(self.max_crash, float(reward[terminated].max()))
 
     def line(self) -> str:
-        return (f"steps {self.steps:>9,}  episodes {self.episodes:>6,}  crashes {self.crashes:>6,}  "
-                f"exceptions {len(self.exceptions)}  non-finite obs {self.nonfinite_obs}  "
-                f"out-of-space obs {self.out_of_space}  non-finite rewards {self.nonfinite_reward}  "
-                f"below -crash {self.below_crash}  min survived {self.min_surviving:.3f}  "
-                f"max crash {self.max_crash:.3f}")
+        return (
+            f"steps {self.steps:>9,}  episodes {self.episodes:>6,}  crashes {self.crashes:>6,}  "
+            f"exceptions {len(self.exceptions)}  non-finite obs {self.nonfinite_obs}  "
+            f"out-of-space obs {self.out_of_space}  non-finite rewards {self.nonfinite_reward}  "
+            f"below -crash {self.below_crash}  min survived {self.min_surviving:.3f}  "
+            f"max crash {self.max_crash:.3f}"
+        )
 
 
 def _check_obs(space, obs) -> tuple[int, int]:
@@ -153,13 +178,17 @@ def _check_obs(space, obs) -> tuple[int, int]:
     return bad, outside
 
 
-def fuzz_vector(env_id: str, vehicle: str, steps: int, seed: int = 0, envs_per_mode: int = 2,
-                **kwargs) -> Stats:
+def fuzz_vector(env_id: str, vehicle: str, steps: int, seed: int = 0, envs_per_mode: int = 2, **kwargs) -> Stats:
     """``steps`` vector steps of one id and vehicle with every action mode (see module doc)."""
     stats = Stats()
     try:
-        venv = gym.make_vec(env_id, num_envs=envs_per_mode * len(ACTION_MODES),
-                            vectorization_mode="vector_entry_point", vehicle=vehicle, **{**HARD, **kwargs})
+        venv = gym.make_vec(
+            env_id,
+            num_envs=envs_per_mode * len(ACTION_MODES),
+            vectorization_mode="vector_entry_point",
+            vehicle=vehicle,
+            **{**HARD, **kwargs},
+        )
         stats.crash_weight = venv.unwrapped.batch.weights["crash"]
         space = venv.single_observation_space
         n = venv.single_action_space.shape[0]
@@ -182,7 +211,7 @@ def fuzz_vector(env_id: str, vehicle: str, steps: int, seed: int = 0, envs_per_m
                 bad, outside = bad + b2, outside + o2
             stats.record(bad, outside, reward, terminated, truncated)
         venv.close()
-    except Exception:  # noqa: BLE001 - counted and reported
+    except Exception:
         stats.exceptions.append(f"{env_id} {vehicle} vector: {traceback.format_exc(limit=3)}")
     return stats
 
@@ -211,7 +240,7 @@ def fuzz_single(env_id: str, vehicle: str, steps: int, seed: int = 0, **kwargs) 
                 obs, _ = env.reset()
                 stats.record(*_check_obs(space, obs), np.zeros(0), np.zeros(0, bool), np.zeros(0, bool))
         env.close()
-    except Exception:  # noqa: BLE001
+    except Exception:
         stats.exceptions.append(f"{env_id} {vehicle} single: {traceback.format_exc(limit=3)}")
     return stats
 
@@ -226,15 +255,21 @@ def fuzz_id(env_id: str, vehicles, steps: int, seed: int = 0, envs_per_mode: int
             stats.add(fuzz_single(env_id, vehicle, max(1, steps // 10), seed + k, **kwargs))
             total.add(stats)
             if progress is not None:
-                progress(f"{env_id:<32} {vehicle:<11} {config:<17} {stats.line()}  ({time.perf_counter() - start:.1f} s)")
+                progress(
+                    f"{env_id:<32} {vehicle:<11} {config:<17} {stats.line()}  ({time.perf_counter() - start:.1f} s)"
+                )
     return total
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=2000, help="vector steps per id, vehicle and configuration")
-    parser.add_argument("--ids", nargs="*", default=None, help="env ids (default: all registered); "
-                        "'Hover-v0' is short for 'multirotor_gym/Hover-v0'")
+    parser.add_argument(
+        "--ids",
+        nargs="*",
+        default=None,
+        help="env ids (default: all registered); 'Hover-v0' is short for 'multirotor_gym/Hover-v0'",
+    )
     parser.add_argument("--vehicles", nargs="*", default=None, help="vehicle presets (default: all)")
     parser.add_argument("--envs-per-mode", type=int, default=2, help="envs per action mode in the vector env")
     parser.add_argument("--seed", type=int, default=0)
@@ -249,20 +284,35 @@ def main(argv=None) -> int:
     unknown = [v for v in vehicles if v not in list_vehicles()]
     if unknown:
         parser.error(f"unknown vehicle(s) {unknown}; valid: {list_vehicles()}")
-    print(f"fuzz: {len(ids)} ids x {len(vehicles)} vehicles x {len(CONFIGS)} configurations, "
-          f"{args.steps} vector steps each ({args.envs_per_mode * len(ACTION_MODES)} envs: "
-          f"{', '.join(ACTION_MODES)}) + {max(1, args.steps // 10)} single-env steps; "
-          f"settings {HARD}", flush=True)
+    print(
+        f"fuzz: {len(ids)} ids x {len(vehicles)} vehicles x {len(CONFIGS)} configurations, "
+        f"{args.steps} vector steps each ({args.envs_per_mode * len(ACTION_MODES)} envs: "
+        f"{', '.join(ACTION_MODES)}) + {max(1, args.steps // 10)} single-env steps; "
+        f"settings {HARD}",
+        flush=True,
+    )
     start = time.perf_counter()
     total = Stats()
     for env_id in ids:
-        total.add(fuzz_id(env_id, vehicles, args.steps, args.seed, args.envs_per_mode,
-                          progress=lambda line: print(line, flush=True)))
+        total.add(
+            fuzz_id(
+                env_id,
+                vehicles,
+                args.steps,
+                args.seed,
+                args.envs_per_mode,
+                progress=lambda line: print(line, flush=True),
+            )
+        )
     print(f"total {total.line()}  ({time.perf_counter() - start:.0f} s)")
     for text in total.exceptions:
         print(text, file=sys.stderr)
-    print("FAILED" if total.failures else "OK: no exception, no non-finite or out-of-space observation, "
-          "no non-finite reward, every step survived above every crash step")
+    print(
+        "FAILED"
+        if total.failures
+        else "OK: no exception, no non-finite or out-of-space observation, "
+        "no non-finite reward, every step survived above every crash step"
+    )
     return 1 if total.failures else 0
 
 

@@ -8,8 +8,8 @@ terminated/truncated and the numeric info entries. `tests/data/rollouts.npz` hol
 what `record()` gave at commit 5c06782 (before the declared-layout refactor),
 written by ``python -m tests.rollouts``; `test_rollouts.py` checks that today's
 code gives the same to 1e-6 (another CPU's vectorised libm may differ in the last
-bit), and ``python -m tests.rollouts --check`` checks it bit for bit. Re-record only for a change that is meant to alter numbers,
-and say so in the commit.
+bit), and ``python -m tests.rollouts --check`` checks it bit for bit. Re-record
+only for a change that is meant to alter numbers, and say so in the commit.
 """
 
 from __future__ import annotations
@@ -86,8 +86,9 @@ def compare(arrays: dict[str, np.ndarray], tolerance: float) -> list[str]:
         recorded = dict(data)
     problems = []
     if set(arrays) != set(recorded):
-        problems.append(f"keys differ: new {sorted(set(arrays) - set(recorded))}, "
-                        f"missing {sorted(set(recorded) - set(arrays))}")
+        problems.append(
+            f"keys differ: new {sorted(set(arrays) - set(recorded))}, missing {sorted(set(recorded) - set(arrays))}"
+        )
     for key in sorted(set(arrays) & set(recorded)):
         new, old = arrays[key], recorded[key]
         if new.shape != old.shape:

@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 
 from multirotor_gym import RotorCoefficients
-from multirotor_gym.vehicles import RotorRig
 from multirotor_gym.physics import rotor_torque, rotor_wrench
+from multirotor_gym.vehicles import RotorRig
 
 RHO = 1.225
 R = 0.1778
@@ -73,9 +73,21 @@ def single_rotor_spec():
     g = 9.80665
     mass = NU0**2 * 2 * RHO * math.pi * R**2 / g  # Eq. 9 inverted so that nu0 = NU0
     return RotorRig(
-        mass=mass, inertia=np.eye(3) * 0.01, rotor_positions=[[0.0, 0.0, 0.0]], spin_directions=[-1],
-        rotor_radius=R, coefficients=coeffs, k_v=0.02, k_t=0.02, R_m=0.1, spin_inertia=1e-4,
-        voltage_min=0.0, voltage_max=20.0, air_density=RHO, gravity=g, blade_count=N_B,
+        mass=mass,
+        inertia=np.eye(3) * 0.01,
+        rotor_positions=[[0.0, 0.0, 0.0]],
+        spin_directions=[-1],
+        rotor_radius=R,
+        coefficients=coeffs,
+        k_v=0.02,
+        k_t=0.02,
+        R_m=0.1,
+        spin_inertia=1e-4,
+        voltage_min=0.0,
+        voltage_max=20.0,
+        air_density=RHO,
+        gravity=g,
+        blade_count=N_B,
     )
 
 

@@ -155,8 +155,9 @@ def test_regressors_reproduce_rotor_sum():
     gyro = spec.spin_inertia * np.stack([omega[:, 1] * delta_r, -omega[:, 0] * delta_r, 0 * delta_r], -1)
     for draw in range(3):
         coeffs = random_coefficients(rng)
-        force, moment = rotor_wrench(spec.replace(coefficients=coeffs), v_air, omega, rotor_speed,
-                                     np.zeros_like(rotor_speed))
+        force, moment = rotor_wrench(
+            spec.replace(coefficients=coeffs), v_air, omega, rotor_speed, np.zeros_like(rotor_speed)
+        )
         expected = np.concatenate([force, moment - gyro], axis=-1)
         err = relative_error(H @ coeffs.to_array(), expected)
         assert err.max() < 1e-10, f"seed {seed}, draw {draw}: {worst(err)}"

@@ -19,8 +19,8 @@ from multirotor_gym.physics.state import POSITION, QUATERNION, RATES, ROTOR_SPEE
 def vacuum_params(spec):
     prm = pack_params(spec).copy()
     prm[COEF:ROTORS] = 0.0
-    prm[DRAG_AREA:DRAG_AREA + 3] = 0.0
-    prm[RATE_DAMPING:RATE_DAMPING + 3] = 0.0
+    prm[DRAG_AREA : DRAG_AREA + 3] = 0.0
+    prm[RATE_DAMPING : RATE_DAMPING + 3] = 0.0
     return prm
 
 
@@ -39,8 +39,9 @@ def test_free_fall_with_rotors_stopped(name):
     rng = np.random.default_rng(0)
     q0 = rng.normal(size=4)
     v_body = np.array([1.0, -2.0, 0.5])
-    x0 = make_state(spec.num_rotors, position=[3.0, -1.0, -50.0], velocity=v_body, quaternion=q0,
-                    rates=[0.3, -0.2, 0.5])
+    x0 = make_state(
+        spec.num_rotors, position=[3.0, -1.0, -50.0], velocity=v_body, quaternion=q0, rates=[0.3, -0.2, 0.5]
+    )
     v_world0 = quat_to_rotation(x0[QUATERNION]) @ v_body
     x = x0
     dt, t_end = 0.002, 2.0
@@ -61,8 +62,7 @@ def test_angular_momentum_conserved_in_vacuum_while_motors_spin(name):
     spec = get_vehicle(name)
     prm = vacuum_params(spec)
     n = spec.num_rotors
-    x = make_state(n, quaternion=[0.9, 0.1, -0.3, 0.2], rates=[1.0, -0.7, 2.0],
-                   rotor_speed=np.linspace(200, 500, n))
+    x = make_state(n, quaternion=[0.9, 0.1, -0.3, 0.2], rates=[1.0, -0.7, 2.0], rotor_speed=np.linspace(200, 500, n))
     h0 = angular_momentum_world(spec, x)
     spin_before = (x[ROTOR_SPEED] * spec.spin_directions).sum()
     dt = 0.001
@@ -79,11 +79,15 @@ def test_angular_momentum_conserved_in_vacuum_while_motors_spin(name):
 
 def test_torque_free_tumbling_keeps_rotational_energy():
     """Rotors stopped, vacuum: Euler's equations conserve 1/2 w.I w and |H|."""
-    spec = get_vehicle("quad_x").replace(inertia=np.array([[0.06, 0.004, 0.0], [0.004, 0.09, 0.001],
-                                                           [0.0, 0.001, 0.13]]))
+    spec = get_vehicle("quad_x").replace(
+        inertia=np.array([[0.06, 0.004, 0.0], [0.004, 0.09, 0.001], [0.0, 0.001, 0.13]])
+    )
     prm = vacuum_params(spec)
     x = make_state(4, rates=[2.0, 0.05, 1.0])  # near the intermediate axis: strongly non-trivial motion
-    energy = lambda s: 0.5 * s[RATES] @ spec.inertia @ s[RATES]
+
+    def energy(s):
+        return 0.5 * s[RATES] @ spec.inertia @ s[RATES]
+
     e0, h0 = energy(x), np.linalg.norm(angular_momentum_world(spec, x))
     w0 = x[RATES].copy()
     for _ in range(3000):

@@ -63,8 +63,13 @@ def perturbed_hover(spec, batch, offset, tilt_deg, rate, seed):
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     w = rng.normal(size=(batch, 3))
     w /= np.linalg.norm(w, axis=1, keepdims=True)
-    return make_state(spec.num_rotors, position=offset * d, quaternion=q, rates=rate * w,
-                      rotor_speed=np.tile(t.rotor_speed, (batch, 1)))
+    return make_state(
+        spec.num_rotors,
+        position=offset * d,
+        quaternion=q,
+        rates=rate * w,
+        rotor_speed=np.tile(t.rotor_speed, (batch, 1)),
+    )
 
 
 def hold(position, yaw=0.0):
@@ -111,12 +116,14 @@ def test_allocation_saturation_priority(name):
     w = spec.weight
     arm = np.max(np.abs(spec.rotor_positions[:, :2]))
     thrust = np.array([w, w, 3.0 * w, 0.3 * w])
-    moment = np.array([
-        [0.0, 0.0, 5.0],  # yaw far beyond authority
-        [0.3 * arm * w, 0.0, 5.0],  # roll + impossible yaw
-        [0.0, 0.8 * arm * w, 0.0],  # near-max thrust + large pitch
-        [10.0 * arm * w, 0.0, 0.0],  # roll beyond authority at low thrust
-    ])
+    moment = np.array(
+        [
+            [0.0, 0.0, 5.0],  # yaw far beyond authority
+            [0.3 * arm * w, 0.0, 5.0],  # roll + impossible yaw
+            [0.0, 0.8 * arm * w, 0.0],  # near-max thrust + large pitch
+            [10.0 * arm * w, 0.0, 0.0],  # roll beyond authority at low thrust
+        ]
+    )
     res = alloc(thrust, moment)
     om = res.rotor_speed
     assert np.all(om >= alloc.min_speed - 1e-9) and np.all(om <= alloc.max_speed + 1e-9)
@@ -223,14 +230,18 @@ def test_waypoint_sequence(spec):
     """Three waypoints 3-5 m apart (with altitude changes), two sequences in one batch:
     each is reached (within 0.2 m and below 0.5 m/s) in under 4 s; the last is held
     within 0.2 m. Achieved: each reached in ~2.0 s, final error ~0.01 m."""
-    wps = np.array([
-        [[4.0, 0.0, -1.0], [4.0, 3.5, 0.0], [0.5, 3.0, -2.0]],
-        [[-3.0, -3.0, 0.0], [0.0, -3.0, -3.0], [0.0, 1.5, -1.0]],
-    ])
+    wps = np.array(
+        [
+            [[4.0, 0.0, -1.0], [4.0, 3.5, 0.0], [0.5, 3.0, -2.0]],
+            [[-3.0, -3.0, 0.0], [0.0, -3.0, -3.0], [0.0, 1.5, -1.0]],
+        ]
+    )
     b = wps.shape[0]
     for i in range(2):  # the spacing the requirement asks for
-        assert np.all((np.linalg.norm(wps[:, i + 1] - wps[:, i], axis=1) >= 3.0)
-                      & (np.linalg.norm(wps[:, i + 1] - wps[:, i], axis=1) <= 5.0))
+        assert np.all(
+            (np.linalg.norm(wps[:, i + 1] - wps[:, i], axis=1) >= 3.0)
+            & (np.linalg.norm(wps[:, i + 1] - wps[:, i], axis=1) <= 5.0)
+        )
     x0 = np.tile(trim(spec).state, (b, 1))
     index = np.zeros(b, dtype=int)
     reached_at = np.full((b, 3), np.nan)
@@ -261,8 +272,9 @@ def test_circle_tracking(spec):
     x0 = np.stack([trim(spec, position=c + [radius, 0.0, 0.0]).state for c in centers])
     lap = 2.0 * np.pi / rate
     settle = 6.0
-    hist, times = simulate(spec, CascadedController(spec), x0,
-                           lambda t, x: circle_reference(t, centers, radius, rate), settle + lap)
+    hist, times = simulate(
+        spec, CascadedController(spec), x0, lambda t, x: circle_reference(t, centers, radius, rate), settle + lap
+    )
     # the reference at the state's time (the controller saw the reference of t - T_CTRL)
     ref = circle_reference(times[:, None], centers[None], radius, rate)["position"]
     err = np.linalg.norm(hist[..., 0:3] - ref, axis=-1)
@@ -289,9 +301,11 @@ def test_forward_flight(spec):
     airspeed_err = np.abs(np.linalg.norm(world_velocity(settled) - ref["velocity"], axis=-1)).max(axis=0)
     alt_err = np.abs(settled[..., 2] - altitude).max(axis=0)
     yaw_err = np.abs(np.angle(np.exp(1j * (quat_to_euler(settled[..., 6:10])[..., 2] - heading)))).max(axis=0)
-    print(f"{spec.name} forward flight: speed err {np.round(airspeed_err, 4).tolist()} m/s, "
-          f"alt err {np.round(alt_err, 4).tolist()} m, whole-run alt err "
-          f"{np.round(np.abs(hist[..., 2] - altitude).max(axis=0), 3).tolist()} m")
+    print(
+        f"{spec.name} forward flight: speed err {np.round(airspeed_err, 4).tolist()} m/s, "
+        f"alt err {np.round(alt_err, 4).tolist()} m, whole-run alt err "
+        f"{np.round(np.abs(hist[..., 2] - altitude).max(axis=0), 3).tolist()} m"
+    )
     assert np.all(airspeed_err < 0.5)
     assert np.all(alt_err < 0.3)
     assert np.all(yaw_err < np.radians(2.0))

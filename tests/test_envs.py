@@ -58,7 +58,7 @@ def rollout(env, seed, actions):
     obs, _ = env.reset(seed=seed)
     out = [obs]
     for a in actions:
-        obs, r, term, trunc, _ = env.step(a)
+        obs, _r, term, trunc, _ = env.step(a)
         out.append(obs)
         if term or trunc:
             break
@@ -91,7 +91,7 @@ def test_single_and_vector_envs_agree(env_id):
         actions = rng.uniform(-0.3, 0.3, (n, venv.single_action_space.shape[0])).astype(np.float32)
         vobs, vrew, vterm, vtrunc, vinfo = venv.step(actions)
         for i, e in enumerate(singles):
-            obs, rew, term, trunc, info = e.step(actions[i])
+            obs, rew, term, trunc, _info = e.step(actions[i])
             assert rew == vrew[i] and term == vterm[i] and trunc == vtrunc[i]
             if term or trunc:
                 np.testing.assert_array_equal(vinfo["final_obs"][i], obs)
@@ -100,13 +100,14 @@ def test_single_and_vector_envs_agree(env_id):
 
 
 def test_vector_env_spaces_and_same_step_autoreset():
-    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=4, vectorization_mode="vector_entry_point",
-                        episode_seconds=0.05)
+    venv = gym.make_vec(
+        "multirotor_gym/Hover-v0", num_envs=4, vectorization_mode="vector_entry_point", episode_seconds=0.05
+    )
     obs, info = venv.reset(seed=0)
     assert obs.shape == (4, venv.single_observation_space.shape[0]) and obs.dtype == np.float32
     assert venv.observation_space.contains(obs)
-    for k in range(5):
-        obs, rew, term, trunc, info = venv.step(np.zeros((4, 4), dtype=np.float32))
+    for _ in range(5):
+        obs, _rew, _term, trunc, info = venv.step(np.zeros((4, 4), dtype=np.float32))
     assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
     assert venv.observation_space.contains(obs)
 
@@ -226,8 +227,9 @@ def test_bad_parameters_raise_clear_errors(kwargs, error, message):
 @pytest.mark.parametrize("yaw_target", ["start", 1.2, 0.0])
 def test_hover_yaw_target(yaw_target):
     """Hover's heading reference: the start heading of each episode, or a fixed world heading."""
-    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=8, vectorization_mode="vector_entry_point",
-                        yaw_target=yaw_target)
+    venv = gym.make_vec(
+        "multirotor_gym/Hover-v0", num_envs=8, vectorization_mode="vector_entry_point", yaw_target=yaw_target
+    )
     venv.reset(seed=4)
     batch = venv.unwrapped.batch
     rot = batch.sim.rotation
@@ -250,7 +252,7 @@ def test_divergence_ends_episode_with_reason_and_finite_obs():
     env = make("multirotor_gym/Hover-v0").unwrapped
     env.reset(seed=0)
     env.batch.sim.state[0, 10:13] = 1e200  # force a blow-up inside the next step
-    obs, reward, terminated, truncated, info = env.step(np.zeros(4, dtype=np.float32))
+    obs, reward, terminated, _truncated, info = env.step(np.zeros(4, dtype=np.float32))
     assert terminated and info["termination"] == "diverged"
     assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
     assert np.isfinite(reward)
@@ -260,7 +262,7 @@ def test_ground_contact_terminates():
     env = make("multirotor_gym/Hover-v0").unwrapped
     env.reset(seed=0)
     for _ in range(1000):  # motors off: it falls 10 m
-        obs, reward, terminated, truncated, info = env.step(np.full(4, -1.0, dtype=np.float32))
+        _obs, _reward, terminated, _truncated, info = env.step(np.full(4, -1.0, dtype=np.float32))
         if terminated:
             break
     assert terminated and info["termination"] == "ground_contact"
@@ -271,8 +273,21 @@ def test_info_contents():
     env = make("multirotor_gym/ForwardFlight-v0")
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
-    for key in ("position_error", "airspeed", "voltage", "current", "power", "termination", "vortex_ring_risk",
-                "rotor_stopped", "reward_position", "reward_energy", "reward_airspeed", "success", "is_success"):
+    for key in (
+        "position_error",
+        "airspeed",
+        "voltage",
+        "current",
+        "power",
+        "termination",
+        "vortex_ring_risk",
+        "rotor_stopped",
+        "reward_position",
+        "reward_energy",
+        "reward_airspeed",
+        "success",
+        "is_success",
+    ):
         assert key in info, key
     assert info["voltage"].shape == (4,)
     np.testing.assert_allclose(info["power"], (info["voltage"] * info["current"]).sum())
@@ -376,8 +391,8 @@ def test_heading_frame_observation_is_the_world_one_turned_by_the_yaw(env_id):
         start = 18 + 2 * n
         for offset, size in TASK_BLOCK_VECTORS[env_id]:
             v = np.zeros(3)
-            v[:size] = ow[start + offset:start + offset + size]
-            expected[start + offset:start + offset + size] = (turn @ v)[:size]
+            v[:size] = ow[start + offset : start + offset + size]
+            expected[start + offset : start + offset + size] = (turn @ v)[:size]
         yaw_error = yaw - heading.batch.task.yaw_ref[0]
         np.testing.assert_allclose(oh[:-2], expected, atol=2e-5)
         np.testing.assert_allclose(oh[-2:], [np.sin(yaw_error), np.cos(yaw_error)], atol=2e-5)
@@ -424,8 +439,9 @@ def test_heading_frame_makes_hover_yaw_invariant():
 
     observations = {}
     for frame in ("world", "heading"):
-        venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                            observation_frame=frame)
+        venv = gym.make_vec(
+            "multirotor_gym/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point", observation_frame=frame
+        )
         venv.reset(seed=5)
         batch = venv.unwrapped.batch
         sim, task = batch.sim, batch.task
@@ -443,8 +459,9 @@ def test_heading_frame_makes_hover_yaw_invariant():
             action = np.tile(rng.uniform(-0.2, 0.2, (1, 4)), (2, 1)).astype(np.float32)
             obs.append(venv.step(action)[0])
         observations[frame] = np.array(obs)
-        np.testing.assert_allclose(sim.position[1], task.target[1] + _rz(angle) @ (sim.position[0] - task.target[0]),
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            sim.position[1], task.target[1] + _rz(angle) @ (sim.position[0] - task.target[0]), atol=1e-9
+        )
     heading, world = observations["heading"], observations["world"]
     np.testing.assert_allclose(heading[:, 1], heading[:, 0], atol=1e-5)
     assert np.abs(world[:, 1, 0:3] - world[:, 0, 0:3]).max() > 0.1
@@ -469,7 +486,7 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     progress, switches = np.zeros(4), 0
     previous_bonus, previous_current = None, task.current.copy()
     for _ in range(1999):
-        obs, _, terminated, truncated, info = venv.step(policy(obs, venv.unwrapped))
+        obs, _, terminated, _truncated, info = venv.step(policy(obs, venv.unwrapped))
         assert not terminated.any()
         progress += info["reward_progress"]
         moved = task.current != previous_current

@@ -59,7 +59,9 @@ def test_first_compile_and_cached_kernels_repeat_a_rollout_bit_for_bit(tmp_path)
     import sys
 
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba_cache")}
-    runs = [subprocess.run([sys.executable, "-c", _ROLLOUT], env=env, capture_output=True, text=True, check=True)
-            for _ in range(2)]
+    runs = [
+        subprocess.run([sys.executable, "-c", _ROLLOUT], env=env, capture_output=True, text=True, check=True)
+        for _ in range(2)
+    ]
     assert any((tmp_path / "numba_cache").rglob("*.nbc")), "the first run wrote no cache: nothing was compared"
     assert runs[0].stdout.strip() == runs[1].stdout.strip()

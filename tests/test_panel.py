@@ -35,8 +35,15 @@ def test_conditions_are_the_documented_set():
         assert f"randomize={level}" in names
         for group in ("mass", "inertia", "coefficients", "motor", "battery"):
             assert f"randomize={level} {group}" in names
-    for name in ("obs_noise=0.01", "obs_noise=0.05", "wind=light", "wind=moderate", "model=model2", "model=model3",
-                 "episodes 3x (12 s)"):
+    for name in (
+        "obs_noise=0.01",
+        "obs_noise=0.05",
+        "wind=light",
+        "wind=moderate",
+        "model=model2",
+        "model=model3",
+        "episodes 3x (12 s)",
+    ):
         assert name in names
     # every other preset, not the run's own
     assert [n for n in names if n.startswith("vehicle=")] == [f"vehicle={v}" for v in list_vehicles() if v != "quad_x"]
@@ -50,11 +57,24 @@ def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
     from multirotor_gym.training.config import TrainConfig
     from multirotor_gym.training.train import train
 
-    config = TrainConfig.build("PPO", HOVER, ["n_envs=4", "total_timesteps=1024", "n_steps=256", "batch_size=256",
-                                              "n_epochs=1", "eval_freq=100000", "eval_episodes=2",
-                                              "checkpoint_freq=100000", "env_kwargs.episode_seconds=0.3",
-                                              "policy_kwargs={net_arch=[8]}"],
-                               seed=1, output=str(tmp_path / "run"))
+    config = TrainConfig.build(
+        "PPO",
+        HOVER,
+        [
+            "n_envs=4",
+            "total_timesteps=1024",
+            "n_steps=256",
+            "batch_size=256",
+            "n_epochs=1",
+            "eval_freq=100000",
+            "eval_episodes=2",
+            "checkpoint_freq=100000",
+            "env_kwargs.episode_seconds=0.3",
+            "policy_kwargs={net_arch=[8]}",
+        ],
+        seed=1,
+        output=str(tmp_path / "run"),
+    )
     run = train(config, progress_bar=False)
     path = tmp_path / "panel.json"
     assert evaluate_main([str(run), "--panel", "--episodes", "2", "--seed", "7", "--panel-json", str(path)]) == 0
@@ -83,7 +103,11 @@ def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "vehicle=hex: skipped: 6 rotors, the run's vehicle has 4" in out
     assert any(line.startswith("vehicle=quad_plus ") for line in out.splitlines())
-    for bad, field in ((["--wind", "999"], "wind"), (["--model", "model9"], "model"), (["--vehicle", "nosuch"], "nosuch")):
+    for bad, field in (
+        (["--wind", "999"], "wind"),
+        (["--model", "model9"], "model"),
+        (["--vehicle", "nosuch"], "nosuch"),
+    ):
         assert evaluate_main([str(run), "--episodes", "2", *bad]) == 2
         captured = capsys.readouterr()
         assert captured.out == "" and len(captured.err.strip().splitlines()) == 1 and field in captured.err
@@ -93,8 +117,9 @@ def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
 
 def test_hex_run_skips_the_quad_presets_instead_of_raising():
     progress = []
-    rows = run_panel(HOVER, zero_policy, {"vehicle": "hex", "episode_seconds": 0.2}, episodes=2, seed=3,
-                     progress=progress.append)
+    rows = run_panel(
+        HOVER, zero_policy, {"vehicle": "hex", "episode_seconds": 0.2}, episodes=2, seed=3, progress=progress.append
+    )
     assert len(progress) == len(rows)
     vehicles = [r for r in rows if r.group == "vehicle"]
     assert vehicles and all(r.status == "skipped" and "4 rotors" in r.reason for r in vehicles)
@@ -107,14 +132,21 @@ def test_hex_run_skips_the_quad_presets_instead_of_raising():
 def test_training_condition_and_wind_task_defaults():
     conditions = [c for c in fixed_conditions() if c.name in ("nominal", "randomize=0.1", "wind=moderate")]
     # A run trained with randomize=0.1: nominal drops it, the randomize=0.1 row is the training condition.
-    rows = run_panel(HOVER, zero_policy, {"randomize": 0.1, "episode_seconds": 0.1}, episodes=2, baseline=None,
-                     conditions=conditions)
+    rows = run_panel(
+        HOVER, zero_policy, {"randomize": 0.1, "episode_seconds": 0.1}, episodes=2, baseline=None, conditions=conditions
+    )
     assert [r.status for r in rows] == ["ran", "ran", "ran"]
     assert "randomize" not in rows[0].env_kwargs and rows[1].note == "training condition"
     assert rows[0].baseline is None
     # WindHover's own default wind is moderate: that row is the nominal one.
-    rows = run_panel("multirotor_gym/WindHover-v0", zero_policy, {"episode_seconds": 0.1}, episodes=2,
-                     baseline=None, conditions=conditions)
+    rows = run_panel(
+        "multirotor_gym/WindHover-v0",
+        zero_policy,
+        {"episode_seconds": 0.1},
+        episodes=2,
+        baseline=None,
+        conditions=conditions,
+    )
     assert rows[2].status == "skipped" and rows[2].reason.startswith("same as nominal")
 
 
@@ -138,8 +170,12 @@ def _rotvec_between(q0, q):
     rel_w = w0 * w + np.sum(v0 * v, axis=-1, keepdims=True)
     rel_v = w0 * v - w * v0 - np.cross(v0, v)
     rel_v *= np.sign(rel_w)
-    return 2.0 * np.arcsin(np.clip(np.linalg.norm(rel_v, axis=-1, keepdims=True), 0, 1)) * rel_v / np.maximum(
-        np.linalg.norm(rel_v, axis=-1, keepdims=True), 1e-15)
+    return (
+        2.0
+        * np.arcsin(np.clip(np.linalg.norm(rel_v, axis=-1, keepdims=True), 0, 1))
+        * rel_v
+        / np.maximum(np.linalg.norm(rel_v, axis=-1, keepdims=True), 1e-15)
+    )
 
 
 @pytest.mark.parametrize("sigma", [0.01, 0.05])
@@ -164,8 +200,9 @@ def test_state_noise_has_the_requested_std(sigma):
     # the attitude error can have its own std
     other = ControllerPolicy(get_vehicle("quad_x"), state_noise=sigma, attitude_noise=sigma / 2, noise_seed=5)
     tilted = other.perturb(states, hover)
-    np.testing.assert_allclose(np.std(_rotvec_between(states[:, 6:10], tilted[:, 6:10]), axis=0), sigma / 2,
-                               atol=tol / 2)
+    np.testing.assert_allclose(
+        np.std(_rotvec_between(states[:, 6:10], tilted[:, 6:10]), axis=0), sigma / 2, atol=tol / 2
+    )
     np.testing.assert_allclose(np.std(tilted[:, 0:3] - states[:, 0:3], axis=0), sigma, atol=tol)
     # the same seed draws the same noise; reset restarts it
     again = ControllerPolicy(get_vehicle("quad_x"), state_noise=sigma, noise_seed=5)
@@ -197,7 +234,9 @@ def test_zero_noise_gives_the_controllers_actions_exactly_and_noise_changes_them
     env.reset(seed=2)
     single = CascadedController(spec)
     u = env.unwrapped
-    np.testing.assert_array_equal(ControllerPolicy(spec)(None, env), u.voltage_to_action(single(u.state, u.reference())))
+    np.testing.assert_array_equal(
+        ControllerPolicy(spec)(None, env), u.voltage_to_action(single(u.state, u.reference()))
+    )
     assert ControllerPolicy(spec, state_noise=0.05)(None, env).shape == (4,)
     env.close()
 

@@ -29,7 +29,7 @@ from multirotor_gym.vehicles import list_vehicles
 from multirotor_gym.wrappers import CTBRAction, RotorSpeedAction, VectorCTBRAction, VectorRotorSpeedAction
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
-import fuzz  # noqa: E402
+import fuzz
 
 IDS = list(ENV_IDS)
 HARD = dict(randomize=True, obs_noise=0.05, wind="severe")
@@ -101,7 +101,7 @@ def test_vector_ctbr_matches_single_ctbr_under_asynchronous_autoresets():
         a[1] = [-1.0, 0.0, 0.0, 0.0]  # no thrust: falls
         a[2] = [1.0, 0.3, 0.0, 0.0]  # full thrust, rolling
         a[3] = [0.0, 1.0, -1.0, 1.0]  # tumbling
-        vobs, vrew, vterm, vtrunc, _ = venv.step(a)
+        vobs, vrew, _vterm, _vtrunc, _ = venv.step(a)
         for i, e in enumerate(singles):
             obs, rew, term, trunc, _ = e.step(a[i])
             assert rew == vrew[i]
@@ -122,8 +122,9 @@ def _build(kind, seed=5):
     kwargs = dict(randomize=True, obs_noise=0.05)
     if kind.startswith("vector"):
         venv = make_vec(env_id, 3, **kwargs)
-        env = {"vector": lambda e: e, "vector_rotor_speed": VectorRotorSpeedAction,
-               "vector_ctbr": VectorCTBRAction}[kind](venv)
+        env = {"vector": lambda e: e, "vector_rotor_speed": VectorRotorSpeedAction, "vector_ctbr": VectorCTBRAction}[
+            kind
+        ](venv)
     else:
         base = gym.make(env_id, **kwargs)
         env = {"single": lambda e: e, "rotor_speed": RotorSpeedAction, "ctbr": CTBRAction}[kind](base)
@@ -151,9 +152,15 @@ def _state(env):
     """Everything a rejected call could change: physics, rewards' memory, streams, wrapper state."""
     batch = env.unwrapped.batch
     rand = batch.sim.random
-    state = {"x": batch.sim.state.copy(), "t": batch.sim.time.copy(), "prev": batch.prev_action.copy(),
-             "steps": batch.steps.copy(), "integral": batch.integral.copy(),
-             "rng": [g.bit_generator.state["state"]["state"] for g in rand.generators], "pos": rand._pos.copy()}
+    state = {
+        "x": batch.sim.state.copy(),
+        "t": batch.sim.time.copy(),
+        "prev": batch.prev_action.copy(),
+        "steps": batch.steps.copy(),
+        "integral": batch.integral.copy(),
+        "rng": [g.bit_generator.state["state"]["state"] for g in rand.generators],
+        "pos": rand._pos.copy(),
+    }
     inner = env
     while inner is not env.unwrapped:
         if hasattr(inner, "_map") and hasattr(inner._map, "integral"):
@@ -184,11 +191,19 @@ def _bad_actions(vector, width):
     nan, inf = good.copy(), good.copy()
     nan.flat[1] = np.nan
     inf.flat[-1] = -np.inf
-    wrong = [np.zeros((3, width + 1)), np.zeros((2, width)), np.zeros(width)] if vector else \
-        [np.zeros(width + 1), np.zeros((1, width)), np.zeros((2, width // 2))]
-    return [(nan, "NaN or inf"), (inf, "NaN or inf"), (good.astype(str), "real numeric array"),
-            (good.astype(bool), "real numeric array"), ([[0.0], [0.0, 1.0]], "real numeric array"),
-            (None, "real numeric array")] + [(w, "must have shape") for w in wrong]
+    wrong = (
+        [np.zeros((3, width + 1)), np.zeros((2, width)), np.zeros(width)]
+        if vector
+        else [np.zeros(width + 1), np.zeros((1, width)), np.zeros((2, width // 2))]
+    )
+    return [
+        (nan, "NaN or inf"),
+        (inf, "NaN or inf"),
+        (good.astype(str), "real numeric array"),
+        (good.astype(bool), "real numeric array"),
+        ([[0.0], [0.0, 1.0]], "real numeric array"),
+        (None, "real numeric array"),
+    ] + [(w, "must have shape") for w in wrong]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -216,7 +231,7 @@ def test_rejected_actions_change_nothing(kind):
 @pytest.mark.parametrize("kind", ["single", "rotor_speed", "ctbr"])
 def test_step_after_the_episode_end_is_rejected_without_changes(kind):
     """The env itself rejects the call (reset needed): the wrapper must not have committed."""
-    env, width, _ = _build(kind)
+    env, _width, _ = _build(kind)
     action = np.array([1.0, 0.5, -0.5, 0.2], dtype=np.float32)  # climbs and tilts: ends the episode
     for _ in range(2000):
         *_, terminated, truncated, _ = env.step(action)
@@ -229,10 +244,17 @@ def test_step_after_the_episode_end_is_rejected_without_changes(kind):
     _assert_same_state(_state(env), before)
 
 
-BAD_SEEDS = [([7, -1, 9], "seed\\[1\\] must be an integer >= 0"), ([7, 1.5, 9], "seed\\[1\\] must be an integer"),
-             ([7, True, 9], "seed\\[1\\] must be an integer"), ([7, "8", 9], "seed\\[1\\] must be an integer"),
-             ([7, 8], "seed list must have 3 entries"), (-1, "seed must be an integer >= 0"),
-             ("abc", "seed must be an integer"), (2.5, "seed must be an integer"), (True, "seed must be an integer")]
+BAD_SEEDS = [
+    ([7, -1, 9], "seed\\[1\\] must be an integer >= 0"),
+    ([7, 1.5, 9], "seed\\[1\\] must be an integer"),
+    ([7, True, 9], "seed\\[1\\] must be an integer"),
+    ([7, "8", 9], "seed\\[1\\] must be an integer"),
+    ([7, 8], "seed list must have 3 entries"),
+    (-1, "seed must be an integer >= 0"),
+    ("abc", "seed must be an integer"),
+    (2.5, "seed must be an integer"),
+    (True, "seed must be an integer"),
+]
 
 
 @pytest.mark.parametrize("seed, message", BAD_SEEDS)
@@ -249,8 +271,10 @@ def test_rejected_vector_reset_seed_changes_nothing(seed, message):
     _assert_twins_agree(env, twin, vector, width, 20, 3)
     # A valid list with None entries is accepted and reseeds as given.
     env.reset(seed=[7, None, 9])
-    np.testing.assert_array_equal(env.unwrapped.batch.sim.state[[0, 2]], _build("vector_ctbr", seed=[7, 8, 9])[0]
-                                  .unwrapped.batch.sim.state[[0, 2]])
+    np.testing.assert_array_equal(
+        env.unwrapped.batch.sim.state[[0, 2]],
+        _build("vector_ctbr", seed=[7, 8, 9])[0].unwrapped.batch.sim.state[[0, 2]],
+    )
 
 
 def test_rejected_single_reset_seed_changes_nothing():
@@ -260,18 +284,21 @@ def test_rejected_single_reset_seed_changes_nothing():
     _run(env, warm), _run(twin, warm)
     before = _state(env)
     for seed in (-1, 1.5, "abc"):
-        with pytest.raises(Exception):
+        with pytest.raises(gym.error.Error):  # Gymnasium's own seed check
             env.reset(seed=seed)
         _assert_same_state(_state(env), before)
     _assert_twins_agree(env, twin, vector, width, 20, 3)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(rate_max=0.0), r"rate_max must be .*\(0, 100\] rad/s"),
-    (dict(rate_max=(1.0, 2.0)), "rate_max must be"),
-    (dict(rate_gain=float("nan")), r"rate_gain must be .*\[0, 1000\]"),
-    (dict(rate_integral_gain="x"), "rate_integral_gain must be"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(rate_max=0.0), r"rate_max must be .*\(0, 100\] rad/s"),
+        (dict(rate_max=(1.0, 2.0)), "rate_max must be"),
+        (dict(rate_gain=float("nan")), r"rate_gain must be .*\[0, 1000\]"),
+        (dict(rate_integral_gain="x"), "rate_integral_gain must be"),
+    ],
+)
 def test_ctbr_gains_are_validated(kwargs, message):
     with pytest.raises(ValueError, match=message):
         CTBRAction(gym.make("multirotor_gym/Hover-v0"), **kwargs)
@@ -359,13 +386,16 @@ def test_sb3_adapter_rejects_bad_actions_and_seeds_without_changes():
     env's check instead of casting them, and checks seeds when given, not at reset."""
     from multirotor_gym.sb3 import SB3VecEnv
 
-    envs = [SB3VecEnv("multirotor_gym/Hover-v0", num_envs=2, seed=4, obs_noise=0.05, wind="moderate")
-            for _ in range(2)]
+    envs = [SB3VecEnv("multirotor_gym/Hover-v0", num_envs=2, seed=4, obs_noise=0.05, wind="moderate") for _ in range(2)]
     for env in envs:
         env.reset()
     env, twin = envs
-    for bad, message in ((np.ones((2, 4), dtype=bool), "real numeric array"), ([["a"] * 4] * 2, "real numeric"),
-                         ([[0.0], [1.0, 2.0]], "real numeric array"), (np.full((2, 4), np.nan), "NaN or inf")):
+    for bad, message in (
+        (np.ones((2, 4), dtype=bool), "real numeric array"),
+        ([["a"] * 4] * 2, "real numeric"),
+        ([[0.0], [1.0, 2.0]], "real numeric array"),
+        (np.full((2, 4), np.nan), "NaN or inf"),
+    ):
         with pytest.raises(ValueError, match=message):
             env.step(bad)
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):

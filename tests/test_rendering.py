@@ -12,9 +12,9 @@ from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 
 from multirotor_gym import get_vehicle
-from multirotor_gym.vehicles import RotorRig
 from multirotor_gym.physics.state import euler_to_quat, make_state
 from multirotor_gym.rendering import CCW_COLOR, CW_COLOR, HumanWindow, MultirotorRenderer, plot_episode
+from multirotor_gym.vehicles import RotorRig
 
 PRESETS = ("quad_x", "quad_plus", "hex")
 CAMERAS = ("chase", "fixed")
@@ -36,9 +36,7 @@ def _count_color(frame: np.ndarray, color: str, tol: int = 30) -> int:
 
 
 def _hover_state(spec, *, roll=0.0, pitch=0.0, yaw=0.0, position=(0.0, 0.0, -1.5)):
-    return make_state(
-        spec.num_rotors, position=position, quaternion=euler_to_quat(roll, pitch, yaw), rotor_speed=380.0
-    )
+    return make_state(spec.num_rotors, position=position, quaternion=euler_to_quat(roll, pitch, yaw), rotor_speed=380.0)
 
 
 @pytest.mark.parametrize("name", PRESETS)

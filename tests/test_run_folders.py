@@ -6,6 +6,8 @@ status 2, and nothing is created before the configuration is valid."""
 
 from __future__ import annotations
 
+import functools
+import operator
 import os
 import shutil
 import signal
@@ -20,16 +22,34 @@ import pytest
 
 from multirotor_gym.cli import main
 from multirotor_gym.training.config import ConfigError, TrainConfig, atomic_path, atomic_write_text
-from multirotor_gym.training.train import (checkpoints, load_policy, model_steps, new_run_folder, read_status,
-                                           read_train_time, resume_point, train)
+from multirotor_gym.training.train import (
+    checkpoints,
+    load_policy,
+    model_steps,
+    new_run_folder,
+    read_status,
+    read_train_time,
+    resume_point,
+    train,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = ["n_envs=4", "total_timesteps=2048", "n_steps=256", "batch_size=256", "n_epochs=1", "eval_freq=1024",
-        "eval_episodes=2", "checkpoint_freq=1024", "env_kwargs.episode_seconds=0.5", "policy_kwargs={net_arch=[16, 16]}"]
+TINY = [
+    "n_envs=4",
+    "total_timesteps=2048",
+    "n_steps=256",
+    "batch_size=256",
+    "n_epochs=1",
+    "eval_freq=1024",
+    "eval_episodes=2",
+    "checkpoint_freq=1024",
+    "env_kwargs.episode_seconds=0.5",
+    "policy_kwargs={net_arch=[16, 16]}",
+]
 
 
 def hp_args(hp):
-    return sum((["--hp", h] for h in hp), [])
+    return functools.reduce(operator.iadd, (["--hp", h] for h in hp), [])
 
 
 def tiny(*extra, hp=TINY):
@@ -110,7 +130,9 @@ def test_existing_run_is_refused_then_overwritten_whole(run, tmp_path, capsys):
     # --overwrite: the old run moves aside whole; the new one has nothing of it
     # (this one takes no checkpoints and makes one evaluation).
     new_hp = [h for h in TINY if not h.startswith(("checkpoint_freq", "eval_freq"))]
-    assert main(tiny("--output", str(out), "--overwrite", hp=new_hp + ["checkpoint_freq=100000", "eval_freq=2048"])) == 0
+    assert (
+        main(tiny("--output", str(out), "--overwrite", hp=new_hp + ["checkpoint_freq=100000", "eval_freq=2048"])) == 0
+    )
     (old,) = [p for p in tmp_path.iterdir() if p.name.startswith("run.old-")]
     assert f"moved the old run aside to {old}" in capsys.readouterr().out
     assert snapshot(old) == before
@@ -209,8 +231,9 @@ def test_sigint_saves_the_run_and_resume_continues_at_its_step(tmp_path, capsys)
     long += ["total_timesteps=100000000", "checkpoint_freq=1280"]
     command = [sys.executable, "-m", "multirotor_gym.cli", *tiny("--output", str(out), hp=long)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+    process = subprocess.Popen(
+        command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     try:
         wait_for(out / "checkpoints" / "rl_model_2560_steps.zip", process)
         process.send_signal(signal.SIGINT)
@@ -243,7 +266,7 @@ def test_sigint_saves_the_run_and_resume_continues_at_its_step(tmp_path, capsys)
     assert TrainConfig.load(out / "config.toml").total_timesteps == steps + 2048
     assert [s for s, _, _ in checkpoints(out)] == list(range(1280, steps + 2049, 1280))
     timesteps = np.load(out / "evaluations.npz")["timesteps"].tolist()
-    assert timesteps[:len(evaluations_before)] == [t for t in evaluations_before if t <= steps]
+    assert timesteps[: len(evaluations_before)] == [t for t in evaluations_before if t <= steps]
     assert timesteps == list(range(1024, steps + 2049, 1024))
     # The statistics went on from the saved ones (a fresh start would count about 2048).
     assert observation_count(out) >= interrupted_count + 2048
@@ -255,9 +278,19 @@ def test_sigterm_saves_an_off_policy_run_with_its_replay_buffer(tmp_path, capsys
     """SIGTERM to an SAC run (in this process): status "interrupted", the replay
     buffer saved with the model; resuming loads it and the finished run drops it."""
     out = tmp_path / "sac"
-    hp = ["n_envs=4", "total_timesteps=100000000", "learning_starts=200", "batch_size=32", "buffer_size=4000",
-          "gradient_steps=1", "eval_freq=100000", "eval_episodes=2", "checkpoint_freq=400",
-          "env_kwargs.episode_seconds=0.5", "policy_kwargs={net_arch=[16, 16]}"]
+    hp = [
+        "n_envs=4",
+        "total_timesteps=100000000",
+        "learning_starts=200",
+        "batch_size=32",
+        "buffer_size=4000",
+        "gradient_steps=1",
+        "eval_freq=100000",
+        "eval_episodes=2",
+        "checkpoint_freq=400",
+        "env_kwargs.episode_seconds=0.5",
+        "policy_kwargs={net_arch=[16, 16]}",
+    ]
     config = TrainConfig.build("SAC", "multirotor_gym/Hover-v0", hp, seed=5, output=str(out))
 
     def stop_after_first_checkpoint():  # only while training runs: the handler is installed then
@@ -295,30 +328,78 @@ def break_run(run: Path, tmp_path: Path, change) -> Path:
 
 
 BROKEN = [
-    ("final model missing", lambda r: (r / "model.zip").unlink(), ["--which", "final"],
-     r"broken/model\.zip: missing; status\.json: completed at step 2,048"),
-    ("no model at all", lambda r: ((r / "model.zip").unlink(), shutil.rmtree(r / "best")), [],
-     "broken: no best/best_model.zip nor model.zip"),
-    ("model not a zip", lambda r: (r / "model.zip").write_text("junk"), ["--which", "final"],
-     r"broken/model\.zip: cannot be loaded as a PPO model"),
-    ("statistics missing", lambda r: (r / "best" / "vecnormalize.pkl").unlink(), [],
-     r"broken/best/vecnormalize\.pkl: missing; the run normalises observations"),
-    ("statistics broken", lambda r: (r / "vecnormalize.pkl").write_bytes(b"\x80junk"), ["--which", "final"],
-     r"broken/vecnormalize\.pkl: cannot be read as VecNormalize statistics"),
+    (
+        "final model missing",
+        lambda r: (r / "model.zip").unlink(),
+        ["--which", "final"],
+        r"broken/model\.zip: missing; status\.json: completed at step 2,048",
+    ),
+    (
+        "no model at all",
+        lambda r: ((r / "model.zip").unlink(), shutil.rmtree(r / "best")),
+        [],
+        "broken: no best/best_model.zip nor model.zip",
+    ),
+    (
+        "model not a zip",
+        lambda r: (r / "model.zip").write_text("junk"),
+        ["--which", "final"],
+        r"broken/model\.zip: cannot be loaded as a PPO model",
+    ),
+    (
+        "statistics missing",
+        lambda r: (r / "best" / "vecnormalize.pkl").unlink(),
+        [],
+        r"broken/best/vecnormalize\.pkl: missing; the run normalises observations",
+    ),
+    (
+        "statistics broken",
+        lambda r: (r / "vecnormalize.pkl").write_bytes(b"\x80junk"),
+        ["--which", "final"],
+        r"broken/vecnormalize\.pkl: cannot be read as VecNormalize statistics",
+    ),
     ("no config", lambda r: (r / "config.toml").unlink(), [], r"broken: not a run folder \(no config\.toml\)"),
-    ("config not TOML", lambda r: (r / "config.toml").write_text("algo = [PPO"), [],
-     r"broken/config\.toml: not valid TOML"),
-    ("config not text", lambda r: (r / "config.toml").write_bytes(b"\xff\xfe\x00"), [],
-     r"broken/config\.toml: not a UTF-8 text file"),
-    ("config bad value", lambda r: (r / "config.toml").write_text('algo = "PPO"\nseed = "zero"\n'), [],
-     r"broken/config\.toml: seed must be an integer"),
-    ("checkpoint name", lambda r: (r / "checkpoints" / "rl_model_last_steps.zip").write_text(""), ["--checkpoints"],
-     r"rl_model_last_steps\.zip: not a checkpoint name \(rl_model_<steps>_steps\.zip\)"),
-    ("train time", lambda r: (r / "train_time.txt").write_text("12 seconds\n"), ["--checkpoints"],
-     r"broken/train_time\.txt: expected '<seconds> s for <steps> steps', got '12 seconds'"),
-    ("other vehicle", lambda r: atomic_write_text(r / "config.toml", (r / "config.toml").read_text().replace(
-        "[hyperparams.env_kwargs]", '[hyperparams.env_kwargs]\nvehicle = "hex"')), [],
-     r"the model takes observations \(\d+,\) and gives actions \(4,\), but the env of .*config\.toml has"),
+    (
+        "config not TOML",
+        lambda r: (r / "config.toml").write_text("algo = [PPO"),
+        [],
+        r"broken/config\.toml: not valid TOML",
+    ),
+    (
+        "config not text",
+        lambda r: (r / "config.toml").write_bytes(b"\xff\xfe\x00"),
+        [],
+        r"broken/config\.toml: not a UTF-8 text file",
+    ),
+    (
+        "config bad value",
+        lambda r: (r / "config.toml").write_text('algo = "PPO"\nseed = "zero"\n'),
+        [],
+        r"broken/config\.toml: seed must be an integer",
+    ),
+    (
+        "checkpoint name",
+        lambda r: (r / "checkpoints" / "rl_model_last_steps.zip").write_text(""),
+        ["--checkpoints"],
+        r"rl_model_last_steps\.zip: not a checkpoint name \(rl_model_<steps>_steps\.zip\)",
+    ),
+    (
+        "train time",
+        lambda r: (r / "train_time.txt").write_text("12 seconds\n"),
+        ["--checkpoints"],
+        r"broken/train_time\.txt: expected '<seconds> s for <steps> steps', got '12 seconds'",
+    ),
+    (
+        "other vehicle",
+        lambda r: atomic_write_text(
+            r / "config.toml",
+            (r / "config.toml")
+            .read_text()
+            .replace("[hyperparams.env_kwargs]", '[hyperparams.env_kwargs]\nvehicle = "hex"'),
+        ),
+        [],
+        r"the model takes observations \(\d+,\) and gives actions \(4,\), but the env of .*config\.toml has",
+    ),
 ]
 
 
@@ -350,10 +431,9 @@ def test_evaluate_target_outside_0_1_is_refused(tmp_path, capsys, target):
 def test_atomic_writes_keep_the_old_file_on_failure(tmp_path):
     path = tmp_path / "config.toml"
     atomic_write_text(path, "old")
-    with pytest.raises(RuntimeError):
-        with atomic_path(path) as tmp:
-            tmp.write_text("half")
-            raise RuntimeError("killed while writing")
+    with pytest.raises(RuntimeError), atomic_path(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("killed while writing")
     assert path.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["config.toml"]
     with atomic_path(path) as tmp:
         assert tmp.parent == path.parent and tmp.suffix == ".tmp"

@@ -38,8 +38,16 @@ def _place(batch, yaw_offset_deg, rates, position_offset=None):
 
 
 # yaw offset [deg], yaw rate [rad/s], expected verdict (Hover's rule: 0.1 m, 0.1 rad/s, 5 deg).
-HOVER_CASES = [(0.0, 0.0, True), (4.0, 0.0, True), (-4.0, 0.05, True), (6.0, 0.0, False), (-6.0, 0.0, False),
-               (88.0, 0.085, False), (180.0, 0.0, False), (0.0, 0.15, False)]
+HOVER_CASES = [
+    (0.0, 0.0, True),
+    (4.0, 0.0, True),
+    (-4.0, 0.05, True),
+    (6.0, 0.0, False),
+    (-6.0, 0.0, False),
+    (88.0, 0.085, False),
+    (180.0, 0.0, False),
+    (0.0, 0.15, False),
+]
 
 
 @pytest.mark.parametrize("task", ["Hover", "WindHover"])
@@ -54,8 +62,12 @@ def test_hover_rules_need_heading(task):
     got = _place(venv.unwrapped.batch, offsets, rates)
     np.testing.assert_array_equal(got, expected)
     # Position still counts: 0.2 m off fails Hover (0.1 m), passes WindHover (0.5 m).
-    got = _place(venv.unwrapped.batch, np.zeros(len(HOVER_CASES)), np.zeros((len(HOVER_CASES), 3)),
-                 position_offset=np.array([0.2, 0.0, 0.0]))
+    got = _place(
+        venv.unwrapped.batch,
+        np.zeros(len(HOVER_CASES)),
+        np.zeros((len(HOVER_CASES), 3)),
+        position_offset=np.array([0.2, 0.0, 0.0]),
+    )
     assert got.all() == (task == "WindHover")
 
 

@@ -38,4 +38,3 @@ def test_controller_completes_task(task, vehicle):
     assert len(metrics) == EPISODES
     assert all(m["crash"] == 0 for m in metrics)
     assert all(m["success"] == 1 for m in metrics), [round(m["mean_error"], 3) for m in metrics]
-

@@ -17,8 +17,14 @@ from multirotor_gym import threads
 
 ROOT = Path(__file__).resolve().parents[1]
 _OURS = (threads.ENV_NUMBA_THREADS, threads.ENV_TORCH_THREADS, threads.ENV_THREADING_LAYER, threads.ENV_WAIT_POLICY)
-_CLEAR = _OURS + ("OMP_WAIT_POLICY", "KMP_BLOCKTIME", "GOMP_SPINCOUNT", "NUMBA_THREADING_LAYER", "NUMBA_NUM_THREADS",
-                  "OMP_NUM_THREADS")
+_CLEAR = _OURS + (
+    "OMP_WAIT_POLICY",
+    "KMP_BLOCKTIME",
+    "GOMP_SPINCOUNT",
+    "NUMBA_THREADING_LAYER",
+    "NUMBA_NUM_THREADS",
+    "OMP_NUM_THREADS",
+)
 
 # Configure, run the parallel RK4 kernel through the vector env (256 envs: above the
 # parallel threshold), then read everything back from the libraries.
@@ -47,8 +53,14 @@ print(json.dumps({"reported": settings.as_dict(), "line": settings.line(),
 def _read_back(env: dict | None = None, kwargs: dict | None = None, before: str = "") -> dict:
     base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
     base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
-    proc = subprocess.run([sys.executable, "-c", _READ_BACK.replace("#BEFORE", before), json.dumps(kwargs or {})],
-                          env={**base, **(env or {})}, capture_output=True, text=True, cwd=ROOT, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", _READ_BACK.replace("#BEFORE", before), json.dumps(kwargs or {})],
+        env={**base, **(env or {})},
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
@@ -78,8 +90,9 @@ def test_automatic_settings_follow_the_available_cores_and_are_reported():
 
 
 def test_environment_variables_override_and_are_named_in_the_report():
-    out = _read_back({threads.ENV_NUMBA_THREADS: "1", threads.ENV_TORCH_THREADS: "2",
-                      threads.ENV_WAIT_POLICY: "default"})
+    out = _read_back(
+        {threads.ENV_NUMBA_THREADS: "1", threads.ENV_TORCH_THREADS: "2", threads.ENV_WAIT_POLICY: "default"}
+    )
     assert out["numba_threads"] == out["reported"]["numba_threads"] == 1
     assert out["torch_threads"] == out["reported"]["torch_threads"] == 2
     assert out["OMP_WAIT_POLICY"] is None and out["reported"]["wait_policy"] == "OpenMP default"
@@ -89,8 +102,10 @@ def test_environment_variables_override_and_are_named_in_the_report():
 
 
 def test_arguments_override_the_environment():
-    out = _read_back({threads.ENV_NUMBA_THREADS: "2", threads.ENV_TORCH_THREADS: "2"},
-                     {"numba_threads": 1, "torch_threads": 1, "threading_layer": "workqueue"})
+    out = _read_back(
+        {threads.ENV_NUMBA_THREADS: "2", threads.ENV_TORCH_THREADS: "2"},
+        {"numba_threads": 1, "torch_threads": 1, "threading_layer": "workqueue"},
+    )
     assert out["numba_threads"] == 1 and out["torch_threads"] == 1 and out["layer"] == "workqueue"
     assert set(out["reported"]["sources"].values()) - {"auto"} == {"argument"}
 
@@ -164,8 +179,14 @@ print(json.dumps(out))
 def test_no_thread_spins_after_a_parallel_operation(torch_threads):
     base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
     base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
-    proc = subprocess.run([sys.executable, "-c", _SPIN, str(torch_threads)], env=base, capture_output=True, text=True,
-                          cwd=ROOT, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", _SPIN, str(torch_threads)],
+        env=base,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     for name in ("kernel", "torch"):  # the numba kernel's threads, and torch's OpenMP threads
@@ -220,8 +241,9 @@ def test_parallel_kernel_from_several_threads_at_once():
     # dispatcher runs a concurrent caller on the serial kernel, with the same result
     base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
     base["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([base["PYTHONPATH"]] if base.get("PYTHONPATH") else []))
-    proc = subprocess.run([sys.executable, "-c", _CONCURRENT], env=base, capture_output=True, text=True, cwd=ROOT,
-                          timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-c", _CONCURRENT], env=base, capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out == {"layer": threads.DEFAULT_LAYER, "equal": True, "finite": True}
@@ -249,12 +271,34 @@ def test_available_cores_and_layers():
 
 def test_bench_train_runs_in_a_tiny_configuration(tmp_path):
     out = tmp_path / "bench.json"
-    tiny = ["--hp=n_envs=8", "--hp=n_steps=8", "--hp=batch_size=32", "--hp=n_epochs=1",
-            "--hp=policy_kwargs={net_arch=[8, 8]}"]
+    tiny = [
+        "--hp=n_envs=8",
+        "--hp=n_steps=8",
+        "--hp=batch_size=32",
+        "--hp=n_epochs=1",
+        "--hp=policy_kwargs={net_arch=[8, 8]}",
+    ]
     env = {k: v for k, v in os.environ.items() if k not in _CLEAR}
-    proc = subprocess.run([sys.executable, "scripts/bench_train.py", "--steps", "1", "--settings", "auto",
-                           "--background", "0,1", "--json", str(out), *tiny],
-                          env=env, capture_output=True, text=True, cwd=ROOT, timeout=600)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "scripts/bench_train.py",
+            "--steps",
+            "1",
+            "--settings",
+            "auto",
+            "--background",
+            "0,1",
+            "--json",
+            str(out),
+            *tiny,
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
     assert "machine:" in text and "command:" in text and "steps/s" in text
@@ -277,12 +321,26 @@ def test_bench_train_grid():
     spec = importlib.util.spec_from_file_location("bench_train", ROOT / "scripts" / "bench_train.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    args = argparse.Namespace(settings=None, legacy=True, waits=["passive", "default"], numba_threads=[1, 2],
-                              torch_threads=[1])
+    args = argparse.Namespace(
+        settings=None, legacy=True, waits=["passive", "default"], numba_threads=[1, 2], torch_threads=[1]
+    )
     names = [c["name"] for c in bench.configurations(args, ["workqueue", "omp"])]
-    assert names == ["legacy", "auto", "workqueue nb1 t1", "workqueue nb2 t1", "workqueue nb1 t1 default",
-                     "workqueue nb2 t1 default", "omp nb1 t1", "omp nb2 t1", "omp nb1 t1 default",
-                     "omp nb2 t1 default"]
+    assert names == [
+        "legacy",
+        "auto",
+        "workqueue nb1 t1",
+        "workqueue nb2 t1",
+        "workqueue nb1 t1 default",
+        "workqueue nb2 t1 default",
+        "omp nb1 t1",
+        "omp nb2 t1",
+        "omp nb1 t1 default",
+        "omp nb2 t1 default",
+    ]
     omp = bench.configurations(argparse.Namespace(settings="omp/2/1/default"), [])[0]
-    assert omp["env"] == {threads.ENV_THREADING_LAYER: "omp", threads.ENV_NUMBA_THREADS: "2",
-                          threads.ENV_TORCH_THREADS: "1", threads.ENV_WAIT_POLICY: "default"}
+    assert omp["env"] == {
+        threads.ENV_THREADING_LAYER: "omp",
+        threads.ENV_NUMBA_THREADS: "2",
+        threads.ENV_TORCH_THREADS: "1",
+        threads.ENV_WAIT_POLICY: "default",
+    }

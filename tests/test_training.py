@@ -3,6 +3,8 @@ and evaluate; metrics on hand-made episodes; configuration files."""
 
 from __future__ import annotations
 
+import functools
+import operator
 from pathlib import Path
 
 import numpy as np
@@ -15,13 +17,30 @@ from multirotor_gym.training.train import load_policy, read_status, read_train_t
 
 SHORT = {
     "PPO": ["n_envs=4", "total_timesteps=2048", "n_steps=256", "batch_size=256", "n_epochs=1"],
-    "SAC": ["n_envs=4", "total_timesteps=2000", "learning_starts=500", "batch_size=64", "buffer_size=5000",
-            "gradient_steps=1"],
-    "TD3": ["n_envs=4", "total_timesteps=2000", "learning_starts=500", "batch_size=64", "buffer_size=5000",
-            "gradient_steps=1"],
+    "SAC": [
+        "n_envs=4",
+        "total_timesteps=2000",
+        "learning_starts=500",
+        "batch_size=64",
+        "buffer_size=5000",
+        "gradient_steps=1",
+    ],
+    "TD3": [
+        "n_envs=4",
+        "total_timesteps=2000",
+        "learning_starts=500",
+        "batch_size=64",
+        "buffer_size=5000",
+        "gradient_steps=1",
+    ],
 }
-COMMON = ["eval_freq=400", "eval_episodes=2", "checkpoint_freq=100000", "env_kwargs.episode_seconds=0.5",
-          "policy_kwargs={net_arch=[16, 16]}"]
+COMMON = [
+    "eval_freq=400",
+    "eval_episodes=2",
+    "checkpoint_freq=100000",
+    "env_kwargs.episode_seconds=0.5",
+    "policy_kwargs={net_arch=[16, 16]}",
+]
 
 
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
@@ -137,8 +156,9 @@ def test_env_is_success_is_the_evaluation_success():
     from multirotor_gym.training.evaluate import success_window
 
     n = 16
-    venv = gym.make_vec("multirotor_gym/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                        episode_seconds=4.0)
+    venv = gym.make_vec(
+        "multirotor_gym/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point", episode_seconds=4.0
+    )
     controller = ControllerPolicy(get_vehicle("quad_x"))
     obs, _ = venv.reset(seed=3)
     flags, reported, terminated = [[] for _ in range(n)], [None] * n, [False] * n
@@ -153,8 +173,10 @@ def test_env_is_success_is_the_evaluation_success():
                 if term[i] or trunc[i]:
                     reported[i], terminated[i] = bool(final["is_success"][i]), bool(term[i])
     window = success_window("multirotor_gym/Hover-v0")
-    expected = [episode_metrics(record(f, np.zeros(len(f)), terminated=t), window)["success"] == 1.0
-                for f, t in zip(flags, terminated)]
+    expected = [
+        episode_metrics(record(f, np.zeros(len(f)), terminated=t), window)["success"] == 1.0
+        for f, t in zip(flags, terminated)
+    ]
     assert reported == expected
     assert sum(expected) >= 1 and sum(terminated) == 3 and sum(not e for e in expected) > 3, "not all kinds of episode"
 
@@ -178,8 +200,13 @@ def test_best_model_is_the_most_successful_evaluation(tmp_path):
     callback.parent = evaluation
     # (step, successes, mean reward): 200 has the best reward but fails more often than 300;
     # 400 ties 300 on success with a higher reward; 500 is worse on both.
-    for step, successes, reward in [(100, [0, 0], 5.0), (200, [1, 0], 9.0), (300, [1, 1], 1.0), (400, [1, 1], 2.0),
-                                    (500, [0, 1], 8.0)]:
+    for step, successes, reward in [
+        (100, [0, 0], 5.0),
+        (200, [1, 0], 9.0),
+        (300, [1, 1], 1.0),
+        (400, [1, 1], 2.0),
+        (500, [0, 1], 8.0),
+    ]:
         evaluation.evaluations_timesteps.append(step)
         evaluation.evaluations_successes.append(successes)
         evaluation.last_mean_reward = reward
@@ -189,9 +216,13 @@ def test_best_model_is_the_most_successful_evaluation(tmp_path):
 
 
 def test_config_round_trip_and_overrides(tmp_path):
-    config = TrainConfig.build("ppo", "multirotor_gym/Hover-v0",
-                               ["learning_rate=1e-4", "policy_kwargs={net_arch=[32, 32]}", 'env_kwargs.vehicle="hex"'],
-                               seed=3, output=str(tmp_path / "r"))
+    config = TrainConfig.build(
+        "ppo",
+        "multirotor_gym/Hover-v0",
+        ["learning_rate=1e-4", "policy_kwargs={net_arch=[32, 32]}", 'env_kwargs.vehicle="hex"'],
+        seed=3,
+        output=str(tmp_path / "r"),
+    )
     assert config.algo == "PPO"
     assert config.hyperparams["learning_rate"] == 1e-4
     assert config.hyperparams["policy_kwargs"] == {"net_arch": [32, 32]}
@@ -205,33 +236,48 @@ def test_config_round_trip_and_overrides(tmp_path):
     assert TrainConfig.load(path) == config
     assert parse_override("gamma=0.99") == ("gamma", 0.99)
     schedule = TrainConfig.build("PPO", "multirotor_gym/Hover-v0", ['learning_rate="lin_1e-3"']).algorithm_kwargs()
-    assert schedule["learning_rate"](1.0) == pytest.approx(1e-3) and schedule["learning_rate"](0.25) == pytest.approx(2.5e-4)
+    assert schedule["learning_rate"](1.0) == pytest.approx(1e-3) and schedule["learning_rate"](0.25) == pytest.approx(
+        2.5e-4
+    )
     assert parse_override("policy=MlpPolicy") == ("policy", "MlpPolicy")
 
 
-@pytest.mark.parametrize("text, value", [
-    ("policy=MlpPolicy", "MlpPolicy"), ("learning_rate=lin_3e-4", "lin_3e-4"),
-    ("env_kwargs.vehicle=vehicles/my_quad.toml", "vehicles/my_quad.toml"), ("env_kwargs.vehicle=./q.toml", "./q.toml"),
-    ('policy="MlpPolicy"', "MlpPolicy"), ("env_kwargs.wind=none", "none"), ("gamma=0.98", 0.98), ("normalize=false", False), ("n_envs = 8", 8),
-    ("policy_kwargs={net_arch=[8, 8]}", {"net_arch": [8, 8]}), ('env_kwargs.model="two words"', "two words"),
-])
+@pytest.mark.parametrize(
+    "text, value",
+    [
+        ("policy=MlpPolicy", "MlpPolicy"),
+        ("learning_rate=lin_3e-4", "lin_3e-4"),
+        ("env_kwargs.vehicle=vehicles/my_quad.toml", "vehicles/my_quad.toml"),
+        ("env_kwargs.vehicle=./q.toml", "./q.toml"),
+        ('policy="MlpPolicy"', "MlpPolicy"),
+        ("env_kwargs.wind=none", "none"),
+        ("gamma=0.98", 0.98),
+        ("normalize=false", False),
+        ("n_envs = 8", 8),
+        ("policy_kwargs={net_arch=[8, 8]}", {"net_arch": [8, 8]}),
+        ('env_kwargs.model="two words"', "two words"),
+    ],
+)
 def test_override_values(text, value):
     assert parse_override(text)[1] == value
 
 
-@pytest.mark.parametrize("text, message", [
-    ("policy_kwargs={net_arch=[64,64]", "not valid TOML"),  # a malformed table is not a string
-    ("policy_kwargs={net_arch=[64,64]}}", "not valid TOML"),
-    ("learning_rate=3e-4x", "not valid TOML"),
-    ("learning_rate=.5", "not valid TOML"),
-    ("policy=Mlp Policy", "not valid TOML"),
-    ("env_kwargs.model='model1", "not valid TOML"),
-    ("normalize=False", r"False is not a TOML value \(write false\)"),
-    ("target_kl=None", "TOML has no null"),
-    ("gamma=0.9\nn_envs = 2", "one TOML value"),
-    ("gamma=", "no value"),
-    ("=0.9", "the key before '='"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("policy_kwargs={net_arch=[64,64]", "not valid TOML"),  # a malformed table is not a string
+        ("policy_kwargs={net_arch=[64,64]}}", "not valid TOML"),
+        ("learning_rate=3e-4x", "not valid TOML"),
+        ("learning_rate=.5", "not valid TOML"),
+        ("policy=Mlp Policy", "not valid TOML"),
+        ("env_kwargs.model='model1", "not valid TOML"),
+        ("normalize=False", r"False is not a TOML value \(write false\)"),
+        ("target_kl=None", "TOML has no null"),
+        ("gamma=0.9\nn_envs = 2", "one TOML value"),
+        ("gamma=", "no value"),
+        ("=0.9", "the key before '='"),
+    ],
+)
 def test_malformed_overrides_are_errors(text, message):
     from multirotor_gym.training.config import ConfigError
 
@@ -281,8 +327,20 @@ def test_cli_train_then_evaluate(tmp_path, capsys):
     from multirotor_gym.training.train import policy_fn
 
     out = tmp_path / "cli"
-    args = ["train", "--algo", "PPO", "--env", "multirotor_gym/Hover-v0", "--output", str(out), "--no-progress",
-            "--seed", "7", "--then-evaluate", "2"] + sum((["--hp", h] for h in SHORT["PPO"] + COMMON), [])
+    args = [
+        "train",
+        "--algo",
+        "PPO",
+        "--env",
+        "multirotor_gym/Hover-v0",
+        "--output",
+        str(out),
+        "--no-progress",
+        "--seed",
+        "7",
+        "--then-evaluate",
+        "2",
+    ] + functools.reduce(operator.iadd, (["--hp", h] for h in SHORT["PPO"] + COMMON), [])
     assert main(args) == 0
     text = capsys.readouterr().out
     config = TrainConfig.load(out / "config.toml")
@@ -331,8 +389,22 @@ def test_checkpoints_reload_and_evaluate(tmp_path, capsys, monkeypatch):
         load_policy(out, which=999)
 
     # 0.5 s episodes are shorter than Hover's 2 s success window: no checkpoint succeeds.
-    assert main(["evaluate", str(out), "--checkpoints", "--episodes", "2", "--target", "1",
-                 "--curve", str(tmp_path / "curve.png")]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                str(out),
+                "--checkpoints",
+                "--episodes",
+                "2",
+                "--target",
+                "1",
+                "--curve",
+                str(tmp_path / "curve.png"),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "1,024 steps" in text and "2,048 steps" in text
     assert "steps to 100 % success: not reached" in text
@@ -346,5 +418,11 @@ def test_checkpoints_reload_and_evaluate(tmp_path, capsys, monkeypatch):
     assert "steps to 50 % success: 2,048 (about 100 s of this run's training)" in capsys.readouterr().out
 
 
-SUMMARY = {"episodes": 2.0, "success_rate": 0.0, "crash_rate": 0.0, "mean_error": 0.1, "worst_error": 0.2,
-           "energy": 10.0}
+SUMMARY = {
+    "episodes": 2.0,
+    "success_rate": 0.0,
+    "crash_rate": 0.0,
+    "mean_error": 0.1,
+    "worst_error": 0.2,
+    "energy": 10.0,
+}

@@ -132,7 +132,7 @@ def test_toml_round_trip(tmp_path):
 def test_toml_errors(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("mass = [")
-    with pytest.raises(ValueError, match="bad.toml is not valid TOML"):
+    with pytest.raises(ValueError, match=r"bad\.toml is not valid TOML"):
         VehicleSpec.from_toml(bad)
     with pytest.raises(FileNotFoundError, match="vehicle file not found"):
         VehicleSpec.from_toml(tmp_path / "missing.toml")
@@ -156,7 +156,9 @@ def test_toml_file_errors_name_the_file(tmp_path):
     """Encoding, missing coefficients and bad values in a file: one line, with the path."""
     spec = get_vehicle("quad_x")
     latin1 = tmp_path / "latin1.toml"
-    latin1.write_bytes(spec.to_toml(tmp_path / "ok.toml").read_bytes().replace(b'description = "', b'description = "\xe9'))
+    latin1.write_bytes(
+        spec.to_toml(tmp_path / "ok.toml").read_bytes().replace(b'description = "', b'description = "\xe9')
+    )
     with pytest.raises(ValueError, match=r"latin1\.toml is not UTF-8 text \(byte 0xe9 at offset \d+\)"):
         VehicleSpec.from_toml(latin1)
     utf16 = tmp_path / "utf16.toml"
@@ -178,14 +180,25 @@ def test_toml_file_errors_name_the_file(tmp_path):
         return path
 
     path = write("no_cq0.toml", lambda d: d["rotor"]["coefficients"].pop("CQ0"))
-    with pytest.raises(ValueError, match=r"no_cq0\.toml: \[rotor\.coefficients\]: missing rotor coefficient\(s\) \['CQ0'\]"):
+    with pytest.raises(
+        ValueError, match=r"no_cq0\.toml: \[rotor\.coefficients\]: missing rotor coefficient\(s\) \['CQ0'\]"
+    ):
         VehicleSpec.from_toml(path)
     path = write("string_mass.toml", lambda d: d.update(mass="2.79"))
-    with pytest.raises(TypeError, match=r"string_mass\.toml: mass must be a real number > 0 \[kg\], got '2\.79' \(str\)"):
+    with pytest.raises(
+        TypeError, match=r"string_mass\.toml: mass must be a real number > 0 \[kg\], got '2\.79' \(str\)"
+    ):
         get_vehicle(str(path))
-    path = write("tri.toml", lambda d: (d["rotor"].update(positions=d["rotor"]["positions"][:3]),
-                                        d["rotor"].update(spin_directions=[1, -1, 1])))
-    with pytest.raises(ValueError, match=r"tri\.toml: rotor_positions must hold an even number of rotors N >= 4.*N = 3"):
+    path = write(
+        "tri.toml",
+        lambda d: (
+            d["rotor"].update(positions=d["rotor"]["positions"][:3]),
+            d["rotor"].update(spin_directions=[1, -1, 1]),
+        ),
+    )
+    with pytest.raises(
+        ValueError, match=r"tri\.toml: rotor_positions must hold an even number of rotors N >= 4.*N = 3"
+    ):
         get_vehicle(path)  # a pathlib.Path is accepted as well as a str
 
 
@@ -203,8 +216,11 @@ BAD_FIELDS = [
     (dict(mass=None), TypeError, "mass must be a real number"),
     (dict(k_v=np.True_), TypeError, "k_v must be a real number > 0"),
     (dict(voltage_max="16.8"), TypeError, r"voltage_max must be a real number > 0 \[V\]"),
-    (dict(inertia=[[0.06, 0, "0"], [0, 0.06, 0], [0, 0, 0.11]]), TypeError,
-     r"inertia must be an array \(3, 3\) of real numbers \[kg m\^2\], got element '0' \(str\)"),
+    (
+        dict(inertia=[[0.06, 0, "0"], [0, 0.06, 0], [0, 0, 0.11]]),
+        TypeError,
+        r"inertia must be an array \(3, 3\) of real numbers \[kg m\^2\], got element '0' \(str\)",
+    ),
     (dict(drag_area=[True, 0.0, 0.0]), TypeError, "drag_area must be an array .* got element True"),
     (dict(spin_directions=[True, -1, 1, -1]), TypeError, "spin_directions must be an array"),
     (dict(rotor_positions=np.array([["0.3", "0", "0"]] * 4)), TypeError, "rotor_positions must be an array"),
@@ -233,34 +249,65 @@ BAD_FIELDS = [
     (dict(inertia=[[0.06, 0.01, 0], [0.0, 0.06, 0], [0, 0, 0.11]]), ValueError, "inertia must be symmetric"),
     (dict(inertia=[[0.06, 0.1, 0], [0.1, 0.06, 0], [0, 0, 0.11]]), ValueError, "positive definite"),
     (dict(inertia=np.eye(2)), ValueError, r"inertia must have shape \(3, 3\)"),
-    (dict(inertia=np.diag([0.06, 0.06, 0.13])), ValueError,
-     r"inertia violates the triangle inequality \(diagonal\): Ixx \+ Iyy = 0\.12 < Izz = 0\.13 kg m\^2"),
+    (
+        dict(inertia=np.diag([0.06, 0.06, 0.13])),
+        ValueError,
+        r"inertia violates the triangle inequality \(diagonal\): Ixx \+ Iyy = 0\.12 < Izz = 0\.13 kg m\^2",
+    ),
     (dict(inertia=np.diag([0.2, 0.06, 0.11])), ValueError, r"Iyy \+ Izz = 0\.17 < Ixx = 0\.2"),
-    (dict(inertia=_FULL_TENSOR_BAD), ValueError, r"triangle inequality \(principal moments\): I1 \+ I2 = 0\.07 < I3 = 0\.08"),
+    (
+        dict(inertia=_FULL_TENSOR_BAD),
+        ValueError,
+        r"triangle inequality \(principal moments\): I1 \+ I2 = 0\.07 < I3 = 0\.08",
+    ),
     # rotor count, layout, spins
     (dict(spin_directions=[1, -1, 1, 0]), ValueError, "spin_directions must each be -1 or \\+1"),
     (dict(spin_directions=[1, -1, 1]), ValueError, "spin_directions has 3 entries but rotor_positions has 4"),
     (dict(rotor_positions=np.zeros((4, 2))), ValueError, r"rotor_positions must have shape \(N, 3\)"),
     (dict(rotor_positions=np.zeros((0, 3)), spin_directions=[]), ValueError, "at least one rotor"),
-    (dict(rotor_positions=_POS[:3], spin_directions=[1, -1, 1]), ValueError,
-     r"rotor_positions must hold an even number of rotors N >= 4 .* got N = 3"),
+    (
+        dict(rotor_positions=_POS[:3], spin_directions=[1, -1, 1]),
+        ValueError,
+        r"rotor_positions must hold an even number of rotors N >= 4 .* got N = 3",
+    ),
     (dict(rotor_positions=[[0.0, 0.0, -0.05]], spin_directions=[1]), ValueError, "got N = 1"),
-    (dict(rotor_positions=np.concatenate([_POS, _POS[:1] * [1, -1, 1]]), spin_directions=[1, -1, 1, -1, 1]),
-     ValueError, "got N = 5"),
-    (dict(spin_directions=[1, 1, 1, 1]), ValueError,
-     r"spin_directions must be balanced, N/2 = 2 rotors \+1 .* got 4 x \+1 and 0 x -1"),
+    (
+        dict(rotor_positions=np.concatenate([_POS, _POS[:1] * [1, -1, 1]]), spin_directions=[1, -1, 1, -1, 1]),
+        ValueError,
+        "got N = 5",
+    ),
+    (
+        dict(spin_directions=[1, 1, 1, 1]),
+        ValueError,
+        r"spin_directions must be balanced, N/2 = 2 rotors \+1 .* got 4 x \+1 and 0 x -1",
+    ),
     (dict(spin_directions=[1, 1, 1, -1]), ValueError, r"got 3 x \+1 and 1 x -1"),
-    (dict(rotor_positions=[_POS[0], _POS[0], _POS[2], _POS[3]]), ValueError,
-     r"rotor_positions must be distinct: rotors 0 and 1 share the hub position"),
-    (dict(rotor_positions=[[0, 0, -0.05], [0, 0, -0.10], [0, 0, -0.15], [0, 0, -0.2]]), ValueError,
-     r"every hub lies on the b3 axis through the CG \(arm length 0 m\)"),
-    (dict(rotor_positions=[[0.4, 0.0, -0.05], [0.4, 0.4, -0.05], [0.0, 0.4, -0.05], [0.4, -0.4, -0.05]]), ValueError,
-     r"rotor_positions must surround the CG .* leave a 225\.0 deg sector"),
-    (dict(rotor_positions=[[0.4, 0, -0.05], [-0.4, 0, -0.05], [0.8, 0, -0.05], [-0.8, 0, -0.05]]), ValueError,
-     r"must surround the CG .* 180\.0 deg sector"),  # all on one line: no roll authority
+    (
+        dict(rotor_positions=[_POS[0], _POS[0], _POS[2], _POS[3]]),
+        ValueError,
+        r"rotor_positions must be distinct: rotors 0 and 1 share the hub position",
+    ),
+    (
+        dict(rotor_positions=[[0, 0, -0.05], [0, 0, -0.10], [0, 0, -0.15], [0, 0, -0.2]]),
+        ValueError,
+        r"every hub lies on the b3 axis through the CG \(arm length 0 m\)",
+    ),
+    (
+        dict(rotor_positions=[[0.4, 0.0, -0.05], [0.4, 0.4, -0.05], [0.0, 0.4, -0.05], [0.4, -0.4, -0.05]]),
+        ValueError,
+        r"rotor_positions must surround the CG .* leave a 225\.0 deg sector",
+    ),
+    (
+        dict(rotor_positions=[[0.4, 0, -0.05], [-0.4, 0, -0.05], [0.8, 0, -0.05], [-0.8, 0, -0.05]]),
+        ValueError,
+        r"must surround the CG .* 180\.0 deg sector",
+    ),  # all on one line: no roll authority
     # hover feasibility
-    (dict(voltage_max=3.0), ValueError,
-     r"cannot hover: thrust at V_max 3\.3\d* N < weight 27\.36 N \(T/W 0\.12\d*, must be > 1\): voltage_max = 3 V"),
+    (
+        dict(voltage_max=3.0),
+        ValueError,
+        r"cannot hover: thrust at V_max 3\.3\d* N < weight 27\.36 N \(T/W 0\.12\d*, must be > 1\): voltage_max = 3 V",
+    ),
     (dict(mass=1000.0), ValueError, r"cannot hover: thrust at V_max -?\d.* N < weight 9807 N \(T/W -?0\.0"),
     (dict(k_v=0.177, k_t=0.177), ValueError, "cannot hover"),  # 54 rpm/V: a k_v off by ten
     (dict(R_m=15.0), ValueError, "cannot hover"),
@@ -332,11 +379,13 @@ def test_coefficient_validation():
     with pytest.raises(ValueError, match="coefficient array must have shape"):
         RotorCoefficients.from_array(np.ones(5))
     with pytest.raises(ValueError, match="C_sigma must be finite and > 0"):
-        RotorCoefficients.from_blade_geometry(C_sigma=0, theta_0=0.2, theta_tw=0, C_nux=0.1, C_nuz=0.1,
-                                              cbar_d=0.01, a=5.7)
+        RotorCoefficients.from_blade_geometry(
+            C_sigma=0, theta_0=0.2, theta_tw=0, C_nux=0.1, C_nuz=0.1, cbar_d=0.01, a=5.7
+        )
     with pytest.raises(ValueError, match="cbar_d must be finite and >= 0"):
-        RotorCoefficients.from_blade_geometry(C_sigma=0.07, theta_0=0.2, theta_tw=0, C_nux=0.1, C_nuz=0.1,
-                                              cbar_d=-0.01, a=5.7)
+        RotorCoefficients.from_blade_geometry(
+            C_sigma=0.07, theta_0=0.2, theta_tw=0, C_nux=0.1, C_nuz=0.1, cbar_d=-0.01, a=5.7
+        )
     c = get_vehicle().coefficients
     assert RotorCoefficients.from_array(c.to_array()) == c
     # The packed order is the declared one, so from_array/to_array and keyword
@@ -362,7 +411,8 @@ def test_every_coefficient_reaches_the_simulator():
     wrench or torque at a generic forward-flight, climbing, rolling state."""
     base = get_vehicle().coefficients
     rig = RotorRig.from_spec(QUAD).replace(
-        rotor_positions=[[0.2, 0.1, -0.05]], spin_directions=[1], drag_area=np.zeros(3))
+        rotor_positions=[[0.2, 0.1, -0.05]], spin_directions=[1], drag_area=np.zeros(3)
+    )
     state = (np.array([6.0, -3.0, 1.5]), np.array([0.4, -0.3, 0.2]), np.array([420.0]), np.array([0.0]))
 
     def loads(spec):
@@ -405,8 +455,18 @@ def test_eq13_against_eq8_and_eq12():
     CH13 = -c.CHmux * mux - c.CHmu0mux * mux * mu0 + c.CHmux2 * mux**2 + c.CHmuxmuz * mux * muz
     CT13 = c.CT0 - c.CTmu0 * mu0 + c.CTmux * mux + c.CTmux2 * mux**2 + c.CTmuz * muz
     CR13 = -c.CRmux * mux + c.CRmu0mux * mux * mu0 - c.CRmux2 * mux**2 - c.CRmuxmuz * mux * muz
-    CQ13 = (-c.CQ0 - c.CQmu0 * mu0 + c.CQmux * mux + c.CQmuz * muz + c.CQmu02 * mu0**2 - c.CQmux2 * mux**2
-            + c.CQmuz2 * muz**2 - c.CQmu0mux * mu0 * mux - c.CQmu0muz * mu0 * muz + c.CQmuxmuz * mux * muz)
+    CQ13 = (
+        -c.CQ0
+        - c.CQmu0 * mu0
+        + c.CQmux * mux
+        + c.CQmuz * muz
+        + c.CQmu02 * mu0**2
+        - c.CQmux2 * mux**2
+        + c.CQmuz2 * muz**2
+        - c.CQmu0mux * mu0 * mux
+        - c.CQmu0muz * mu0 * muz
+        + c.CQmuxmuz * mux * muz
+    )
     for a13, a8 in ((CH13, CH8), (CT13, CT8), (CR13, CR8), (CQ13, CQ8)):
         np.testing.assert_allclose(a13, a8, rtol=1e-12, atol=1e-15)
 

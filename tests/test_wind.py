@@ -444,8 +444,11 @@ def test_sum_is_the_sum_of_its_parts():
     pos, vel = batch(b, 20.0, (2.0, 0.0, 0.0))
 
     def parts():
-        return (ConstantWind((1.0, 2.0, 0.0)), DrydenTurbulence("light"),
-                OneCosineGust((0.0, 3.0, 0.0), length=1.0, start_time=0.1, randomize=True))
+        return (
+            ConstantWind((1.0, 2.0, 0.0)),
+            DrydenTurbulence("light"),
+            OneCosineGust((0.0, 3.0, 0.0), length=1.0, start_time=0.1, randomize=True),
+        )
 
     total = WindSum(parts())
     a = parts()
@@ -579,7 +582,7 @@ def test_call_validation(name):
         model.step(0.01, pos, vel[0])
     bad = vel.copy()
     bad[1, 2] = np.nan
-    with pytest.raises(ValueError, match="velocity.*NaN"):
+    with pytest.raises(ValueError, match=r"velocity.*NaN"):
         model.step(0.01, pos, bad)
     with pytest.raises(ValueError, match=r"indices.*\[0, 4\)"):
         model.reset_envs([4], np.random.default_rng(0))

@@ -44,7 +44,9 @@ def test_ctbr_holds_commanded_rates_and_thrust():
 
 
 def test_vector_wrappers_match_single():
-    venv = VectorCTBRAction(gym.make_vec("multirotor_gym/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point"))
+    venv = VectorCTBRAction(
+        gym.make_vec("multirotor_gym/Hover-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    )
     singles = [CTBRAction(gym.make("multirotor_gym/Hover-v0")) for _ in range(2)]
     vobs, _ = venv.reset(seed=5)
     sobs = [e.reset(seed=5 + i)[0] for i, e in enumerate(singles)]
@@ -56,7 +58,9 @@ def test_vector_wrappers_match_single():
         vobs, *_ = venv.step(a)
         for i, e in enumerate(singles):
             np.testing.assert_array_equal(vobs[i], e.step(a[i])[0])
-    rs = VectorRotorSpeedAction(gym.make_vec("multirotor_gym/Hover-v0", num_envs=3, vectorization_mode="vector_entry_point"))
+    rs = VectorRotorSpeedAction(
+        gym.make_vec("multirotor_gym/Hover-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    )
     rs.reset(seed=0)
     obs, *_ = rs.step(np.zeros((3, 4), dtype=np.float32))
     assert obs.shape == (3, rs.single_observation_space.shape[0])

@@ -14,7 +14,6 @@ per-rotor voltage interface of `multirotor_gym.physics.step`.
 Frames: world NED, body FRD, as everywhere in `multirotor_gym`.
 """
 
-from multirotor_gym.control.allocation import AllocationResult, ControlAllocator, RotorSpeedController
 from agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
 from agents.controllers.cascaded import CascadedController, desired_attitude
 from agents.controllers.env_policy import ControllerPolicy
@@ -26,13 +25,14 @@ from agents.controllers.references import (
     forward_flight_reference,
     hover_reference,
 )
+from multirotor_gym.control.allocation import AllocationResult, ControlAllocator, RotorSpeedController
 
 __all__ = [
     "AllocationResult",
     "CascadedController",
     "CascadedGains",
-    "ControllerPolicy",
     "ControlAllocator",
+    "ControllerPolicy",
     "GeometricAttitudeController",
     "PositionController",
     "RotorSpeedController",

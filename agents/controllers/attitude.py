@@ -61,8 +61,14 @@ class GeometricAttitudeController:
         self.k_r = wn**2
         self.k_w = 2.0 * zeta * wn
 
-    def __call__(self, R: np.ndarray, omega: np.ndarray, R_d: np.ndarray,
-                 omega_d: np.ndarray | None = None, omega_d_dot: np.ndarray | None = None) -> np.ndarray:
+    def __call__(
+        self,
+        R: np.ndarray,
+        omega: np.ndarray,
+        R_d: np.ndarray,
+        omega_d: np.ndarray | None = None,
+        omega_d_dot: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Moment (B, 3) [N m] for attitude R (B, 3, 3), body rates ``omega`` (B, 3) [rad/s],
         desired attitude R_d (B, 3, 3) and optional desired body rates / accelerations
         (in the desired body frame, rad/s and rad/s^2; default zero)."""

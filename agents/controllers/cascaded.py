@@ -6,15 +6,16 @@ All arithmetic is batched numpy over a leading axis B (no Python loop over vehic
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
 from agents.controllers._math import as_batch_state, broadcast_rows, matvec, normalize, rmatvec, rotation
-from multirotor_gym.control.allocation import ControlAllocator, RotorSpeedController
 from agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
 from agents.controllers.gains import CascadedGains
 from agents.controllers.position import PositionController
+from multirotor_gym.control.allocation import ControlAllocator, RotorSpeedController
 from multirotor_gym.physics.models import DEFAULT_MODEL
 from multirotor_gym.vehicles import get_vehicle
 from multirotor_gym.vehicles.spec import VehicleSpec
@@ -80,8 +81,13 @@ class CascadedController:
     result ...). `reset` clears the integrators (call it at the start of every episode).
     """
 
-    def __init__(self, spec: VehicleSpec | str, gains: CascadedGains | Mapping[str, Any] | None = None,
-                 control_hz: float = 100.0, model: str = DEFAULT_MODEL) -> None:
+    def __init__(
+        self,
+        spec: VehicleSpec | str,
+        gains: CascadedGains | Mapping[str, Any] | None = None,
+        control_hz: float = 100.0,
+        model: str = DEFAULT_MODEL,
+    ) -> None:
         self.spec = get_vehicle(spec)
         self.gains = CascadedGains.from_any(gains)
         self.control_hz = float(control_hz)

@@ -55,10 +55,15 @@ def _quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton products p * q of quaternions (B, 4), scalar first."""
     pw, px, py, pz = p.T
     qw, qx, qy, qz = q.T
-    return np.stack([pw * qw - px * qx - py * qy - pz * qz,
-                     pw * qx + px * qw + py * qz - pz * qy,
-                     pw * qy - px * qz + py * qw + pz * qx,
-                     pw * qz + px * qy - py * qx + pz * qw], axis=-1)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
 
 
 def rotation_quaternion(rotvec: np.ndarray) -> np.ndarray:
@@ -87,8 +92,16 @@ class ControllerPolicy:
             (default: the controller's default).
     """
 
-    def __init__(self, spec, control_hz: float = 100.0, controller=None, state_noise: float = 0.0,
-                 noise_seed: int | None = 0, model: str | None = None, attitude_noise: float | None = None) -> None:
+    def __init__(
+        self,
+        spec,
+        control_hz: float = 100.0,
+        controller=None,
+        state_noise: float = 0.0,
+        noise_seed: int | None = 0,
+        model: str | None = None,
+        attitude_noise: float | None = None,
+    ) -> None:
         if controller is None:
             kwargs = {} if model is None else {"model": model}
             controller = CascadedController(spec, control_hz=control_hz, **kwargs)

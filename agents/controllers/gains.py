@@ -102,12 +102,12 @@ class CascadedGains:
         xy, z = getattr(self, f"{name}_xy"), getattr(self, f"{name}_z")
         return np.array([xy, xy, z], dtype=np.float64)
 
-    def with_(self, **changes: Any) -> "CascadedGains":
+    def with_(self, **changes: Any) -> CascadedGains:
         """Copy with some gains changed."""
         return replace(self, **changes)
 
     @classmethod
-    def from_any(cls, gains: "CascadedGains | dict[str, Any] | None") -> "CascadedGains":
+    def from_any(cls, gains: CascadedGains | dict[str, Any] | None) -> CascadedGains:
         """Gains from None (defaults), a `CascadedGains`, or a dict of overrides."""
         if gains is None:
             return cls()

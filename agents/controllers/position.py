@@ -29,16 +29,17 @@ import math
 import numpy as np
 
 from agents.controllers._math import matvec
-from multirotor_gym.control.allocation import model_coefficients
 from agents.controllers.gains import CascadedGains
+from multirotor_gym.control.allocation import model_coefficients
 from multirotor_gym.physics.models import DEFAULT_MODEL, airframe_active
 from multirotor_gym.vehicles.spec import VehicleSpec
 
 __all__ = ["PositionController", "aerodynamic_force_estimate"]
 
 
-def aerodynamic_force_estimate(spec: VehicleSpec, v_air: np.ndarray, rotor_speed: np.ndarray,
-                               model: str = DEFAULT_MODEL) -> np.ndarray:
+def aerodynamic_force_estimate(
+    spec: VehicleSpec, v_air: np.ndarray, rotor_speed: np.ndarray, model: str = DEFAULT_MODEL
+) -> np.ndarray:
     """Body-axis (B, 3) force [N] other than rotor thrust: rotor H-forces summed over the
     rotors (Eq. 15a-b at the CG velocity, i.e. ignoring the p, q parts of Eq. 27) plus the
     airframe drag of the spec (Assumption 5, zero in model3)."""
@@ -48,8 +49,9 @@ def aerodynamic_force_estimate(spec: VehicleSpec, v_air: np.ndarray, rotor_speed
     n = spec.num_rotors
     u, v, w = v_air[:, 0], v_air[:, 1], v_air[:, 2]
     vx = np.hypot(u, v)
-    hub = (-c["CHmux"] * R * rotor_speed.sum(axis=1)
-           + n * (-c["CHmu0mux"] * spec.nu0 + c["CHmux2"] * vx - c["CHmuxmuz"] * w))
+    hub = -c["CHmux"] * R * rotor_speed.sum(axis=1) + n * (
+        -c["CHmu0mux"] * spec.nu0 + c["CHmux2"] * vx - c["CHmuxmuz"] * w
+    )
     force = np.stack([k2 * u * hub, k2 * v * hub, np.zeros_like(u)], axis=-1)
     if airframe_active(model):
         speed = np.linalg.norm(v_air, axis=-1, keepdims=True)
@@ -64,8 +66,9 @@ class PositionController:
     first call after a reset (a call with another batch size resets it).
     """
 
-    def __init__(self, spec: VehicleSpec, gains: CascadedGains, control_hz: float = 100.0,
-                 model: str = DEFAULT_MODEL) -> None:
+    def __init__(
+        self, spec: VehicleSpec, gains: CascadedGains, control_hz: float = 100.0, model: str = DEFAULT_MODEL
+    ) -> None:
         self.spec = spec
         self.gains = gains
         self.model = model
@@ -95,8 +98,9 @@ class PositionController:
         corr = self.kp / self.kv * e_p
         h_norm = np.linalg.norm(corr[:, :2], axis=1, keepdims=True)
         h_scale = np.minimum(1.0, g.max_correction_speed_xy / np.maximum(h_norm, 1e-12))
-        corr_c = np.concatenate([corr[:, :2] * h_scale,
-                                 np.clip(corr[:, 2:], -g.max_correction_speed_z, g.max_correction_speed_z)], axis=1)
+        corr_c = np.concatenate(
+            [corr[:, :2] * h_scale, np.clip(corr[:, 2:], -g.max_correction_speed_z, g.max_correction_speed_z)], axis=1
+        )
         v_sp = ref_vel + corr_c
         acc = ref_acc + self.kv * (v_sp - velocity) + self.integral
 
@@ -117,8 +121,9 @@ class PositionController:
             "acceleration_command": acc,
             "tilt_limited": tilt_limited,
             "tracked_axes": track,
-            "correction_clipped": np.concatenate([h_scale < 1.0, h_scale < 1.0,
-                                                  np.abs(corr[:, 2:]) > g.max_correction_speed_z], axis=1),
+            "correction_clipped": np.concatenate(
+                [h_scale < 1.0, h_scale < 1.0, np.abs(corr[:, 2:]) > g.max_correction_speed_z], axis=1
+            ),
         }
         return force, info
 
@@ -132,5 +137,6 @@ class PositionController:
         big = np.linalg.norm(e_p, axis=1, keepdims=True) > g.max_position_integral_error
         hold = (track & (info["correction_clipped"] | big)) | thrust_saturated[:, None]
         hold[:, :2] |= info["tilt_limited"][:, None]
-        self.integral = np.clip(self.integral + np.where(hold, 0.0, rate) * self.dt,
-                                -self.integral_limit, self.integral_limit)
+        self.integral = np.clip(
+            self.integral + np.where(hold, 0.0, rate) * self.dt, -self.integral_limit, self.integral_limit
+        )

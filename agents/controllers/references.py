@@ -37,7 +37,8 @@ def airspeed_reference(airspeed, course, altitude, wind, yaw=None) -> dict[str, 
     wind = np.asarray(wind, dtype=np.float64)
     ref["velocity"] = ref["velocity"] + np.concatenate(
         [np.broadcast_to(wind[..., :2], ref["velocity"][..., :2].shape), np.zeros(ref["velocity"].shape[:-1] + (1,))],
-        axis=-1)
+        axis=-1,
+    )
     return ref
 
 

@@ -197,8 +197,14 @@ class ControlAllocator:
         return a * om * om - b * om + c0
 
     # -- allocation -------------------------------------------------------------
-    def __call__(self, thrust, moment, v_air: np.ndarray | None = None, rotor_speed: np.ndarray | None = None,
-                 response_time: float | None = None) -> AllocationResult:
+    def __call__(
+        self,
+        thrust,
+        moment,
+        v_air: np.ndarray | None = None,
+        rotor_speed: np.ndarray | None = None,
+        response_time: float | None = None,
+    ) -> AllocationResult:
         """Allocate ``thrust`` (B,) [N] and ``moment`` (B, 3) [N m] (body FRD) to rotor speeds.
 
         Args:
@@ -232,7 +238,7 @@ class ControlAllocator:
         D = r[:, None, :] - r[:, :, None]  # D[b, i, j] = r_j - r_i
         C = f_max[:, :, None] / u_t[None, None, :] - f_min[:, :, None] / u_t[None, :, None]
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.where(D > eps, C / np.where(D > eps, D, 1.0), np.inf)
+            ratio = np.where(eps < D, C / np.where(eps < D, D, 1.0), np.inf)
         k = np.clip(ratio.min(axis=(1, 2)), 0.0, 1.0)
         d_rp = d_rp * k[:, None]
 
@@ -292,8 +298,9 @@ class RotorSpeedController:
         model: physics model used for the aerodynamic torque Q in the feed-forward.
     """
 
-    def __init__(self, spec: VehicleSpec, control_hz: float = 100.0, time_constant: float = 0.012,
-                 model: str = DEFAULT_MODEL) -> None:
+    def __init__(
+        self, spec: VehicleSpec, control_hz: float = 100.0, time_constant: float = 0.012, model: str = DEFAULT_MODEL
+    ) -> None:
         self.spec = spec
         self.model = model
         dt = 1.0 / float(control_hz)
@@ -301,8 +308,9 @@ class RotorSpeedController:
         n = spec.num_rotors
         # dQ/dOmega at hover by a central difference of the simulator's own torque model.
         h = 1e-3 * om_h
-        q_plus, q_minus = (rotor_torque(spec, np.zeros(3), np.zeros(3), np.full(n, om_h + s), model)[0]
-                           for s in (h, -h))
+        q_plus, q_minus = (
+            rotor_torque(spec, np.zeros(3), np.zeros(3), np.full(n, om_h + s), model)[0] for s in (h, -h)
+        )
         dq = (q_plus - q_minus) / (2.0 * h)
         self.damping = spec.k_t * spec.k_v / spec.R_m - dq  # D [N m s / rad]
         self.open_loop_time_constant = spec.spin_inertia / self.damping
@@ -312,8 +320,7 @@ class RotorSpeedController:
         self.loop_gain = loop_gain
         self.kp = loop_gain * spec.R_m * self.damping / spec.k_t  # [V s / rad]
 
-    def __call__(self, speed_cmd: np.ndarray, speed: np.ndarray, v_air: np.ndarray,
-                 omega: np.ndarray) -> np.ndarray:
+    def __call__(self, speed_cmd: np.ndarray, speed: np.ndarray, v_air: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Voltages (B, N) [V] for commanded speeds ``speed_cmd`` (B, N) given the measured
         speeds ``speed`` (B, N), body air-relative velocity ``v_air`` (B, 3) [m/s] and body
         rates ``omega`` (B, 3) [rad/s] (the last two set the aerodynamic load torque)."""

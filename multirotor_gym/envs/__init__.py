@@ -37,8 +37,23 @@ def register_envs() -> None:
 
 
 __all__ = [
-    "DEFAULT_RANDOMIZATION", "DEFAULT_REWARD_WEIGHTS", "ENV_IDS", "EpisodeBatch", "ForwardFlightEnv",
-    "ForwardFlightVectorEnv", "HoverEnv", "HoverVectorEnv", "MultirotorEnv", "MultirotorVectorEnv",
-    "Randomization", "Task", "TrajectoryEnv", "TrajectoryVectorEnv", "WaypointEnv", "WaypointVectorEnv",
-    "WindHoverEnv", "WindHoverVectorEnv", "register_envs",
+    "DEFAULT_RANDOMIZATION",
+    "DEFAULT_REWARD_WEIGHTS",
+    "ENV_IDS",
+    "EpisodeBatch",
+    "ForwardFlightEnv",
+    "ForwardFlightVectorEnv",
+    "HoverEnv",
+    "HoverVectorEnv",
+    "MultirotorEnv",
+    "MultirotorVectorEnv",
+    "Randomization",
+    "Task",
+    "TrajectoryEnv",
+    "TrajectoryVectorEnv",
+    "WaypointEnv",
+    "WaypointVectorEnv",
+    "WindHoverEnv",
+    "WindHoverVectorEnv",
+    "register_envs",
 ]

@@ -49,14 +49,18 @@ class MultirotorEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
     task_class: type[Task] = Task
 
-    def __init__(self, render_mode: str | None = None, camera: str = "chase", render_size: int = 480,
-                 **kwargs: Any) -> None:
+    def __init__(
+        self, render_mode: str | None = None, camera: str = "chase", render_size: int = 480, **kwargs: Any
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         if camera not in CAMERAS:
             raise ValueError(f"camera must be one of {list(CAMERAS)}, got {camera!r}")
-        if isinstance(render_size, bool) or not isinstance(render_size, numbers.Integral) \
-                or not 16 <= render_size <= 4096:
+        if (
+            isinstance(render_size, bool)
+            or not isinstance(render_size, numbers.Integral)
+            or not 16 <= render_size <= 4096
+        ):
             raise ValueError(f"render_size must be an integer in [16, 4096] pixels, got {render_size!r}")
         self.batch = EpisodeBatch(self.task_class, 1, **kwargs)
         self.spec_vehicle = self.batch.sim.spec
@@ -64,8 +68,9 @@ class MultirotorEnv(gym.Env):
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.batch.sim.control_dt))}
         n = self.batch.num_rotors
         self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
-        self.observation_space = spaces.Box(self.batch.obs_low.astype(np.float32),
-                                            self.batch.obs_high.astype(np.float32), dtype=np.float32)
+        self.observation_space = spaces.Box(
+            self.batch.obs_low.astype(np.float32), self.batch.obs_high.astype(np.float32), dtype=np.float32
+        )
         self._camera = camera
         self._render_size = render_size
         self._renderer = None
@@ -97,8 +102,13 @@ class MultirotorEnv(gym.Env):
             self._trail.append(self.batch.sim.position[0].copy())
             if self.render_mode == "human":
                 self.render()
-        return (self.batch.observation()[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]),
-                self._info(reason))
+        return (
+            self.batch.observation()[0],
+            float(reward[0]),
+            bool(terminated[0]),
+            bool(truncated[0]),
+            self._info(reason),
+        )
 
     def _info(self, reason):
         info = {k: v[0] for k, v in self.batch.info(reason).items()}
@@ -112,14 +122,17 @@ class MultirotorEnv(gym.Env):
         from multirotor_gym.rendering import HumanWindow, MultirotorRenderer
 
         if self._renderer is None:
-            self._renderer = MultirotorRenderer(self.spec_vehicle, width=self._render_size,
-                                                height=self._render_size, camera=self._camera)
+            self._renderer = MultirotorRenderer(
+                self.spec_vehicle, width=self._render_size, height=self._render_size, camera=self._camera
+            )
         sim = self.batch.sim
         state = np.nan_to_num(sim.state[0], nan=0.0, posinf=0.0, neginf=0.0)
         if not np.any(state[6:10]):
             state[6] = 1.0
         frame = self._renderer.render(
-            state, target=self.batch.task.target[0], trail=np.array(self._trail),
+            state,
+            target=self.batch.task.target[0],
+            trail=np.array(self._trail),
             reference=self.batch.task.reference_path(0) if hasattr(self.batch.task, "reference_path") else None,
             text=f"t = {sim.time[0]:.2f} s  |e| = {np.linalg.norm(self.batch.task.position_error()[0]):.2f} m",
         )

@@ -85,8 +85,17 @@ DEFAULT_REWARD_WEIGHTS = {
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
 OBSERVATION_FRAMES = ("world", "heading")
-COMMON_TERMS = ("position", "precision", "velocity", "attitude", "heading", "rate", "smoothness", "energy",
-                "rate_precision")
+COMMON_TERMS = (
+    "position",
+    "precision",
+    "velocity",
+    "attitude",
+    "heading",
+    "rate",
+    "smoothness",
+    "energy",
+    "rate_precision",
+)
 #: Reward components the step kernel computes, in its column order.
 STEP_TERMS = COMMON_TERMS + ("alive", "crash")
 _STEP_KEYS = tuple(f"reward_{name}" for name in STEP_TERMS)
@@ -96,8 +105,26 @@ HEADING_TOLERANCE = math.radians(5.0)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _common_terms(x, rot, v_world, power, err, offset, vel_ref, yaw_ref, action, prev_action, hover_power, bound,
-                  ceiling, weights, terms, norms, reason, reward):
+def _common_terms(
+    x,
+    rot,
+    v_world,
+    power,
+    err,
+    offset,
+    vel_ref,
+    yaw_ref,
+    action,
+    prev_action,
+    hover_power,
+    bound,
+    ceiling,
+    weights,
+    terms,
+    norms,
+    reason,
+    reward,
+):
     """Per env: the weighted reward components of STEP_TERMS (+weight * bonus for
     "position" and "precision", on |err| + offset, "rate_precision" and "alive";
     -weight * capped penalty for the other shaping terms; -weight once for "crash"),
@@ -190,8 +217,9 @@ def _turn_by_yaw(vectors, heading):
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
-def _observation(rows, err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low,
-                 high, out):
+def _observation(
+    rows, err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low, high, out
+):
     """For the envs ``rows`` (R,): the observation of the module table into ``out``
     (R, D) float32 (row r: env rows[r]), in the heading frame if ``turn`` (then with
     the heading error appended); ``noise`` (R, D) is added when given (shape (0, 0)
@@ -246,8 +274,9 @@ def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "ac
     try:
         arr = np.asarray(action)
     except (TypeError, ValueError):  # ragged sequences and the like
-        raise ValueError(f"{name} must be a real numeric array of shape {shape} ({meaning}), "
-                         f"got {type(action).__name__}") from None
+        raise ValueError(
+            f"{name} must be a real numeric array of shape {shape} ({meaning}), got {type(action).__name__}"
+        ) from None
     if arr.dtype.kind not in "fiu" or arr.dtype == np.bool_:
         raise ValueError(f"{name} must be a real numeric array ({meaning}), got dtype {arr.dtype}")
     if arr.shape != shape:
@@ -342,8 +371,12 @@ class Task:
     def reference(self) -> dict[str, np.ndarray]:
         """Current reference for model-based controllers (world NED): position
         (NaN entries = axis not tracked), velocity, acceleration, yaw."""
-        return {"position": self.target, "velocity": self.velocity_ref, "acceleration": self.acceleration_ref,
-                "yaw": self.yaw_ref}
+        return {
+            "position": self.target,
+            "velocity": self.velocity_ref,
+            "acceleration": self.acceleration_ref,
+            "yaw": self.yaw_ref,
+        }
 
 
 class EpisodeBatch:
@@ -352,11 +385,24 @@ class EpisodeBatch:
     def __init__(self, task_class: type[Task], num_envs: int = 1, **kwargs: Any) -> None:
         self._build(task_class, num_envs, **task_class.prepare_options(dict(kwargs)))
 
-    def _build(self, task_class: type[Task], num_envs: int, *, vehicle="quad_x", model: str = "model1",
-               wind=None, control_hz: float = 100.0, physics_hz: float = 500.0,
-               episode_seconds: float | None = None, randomize=None, obs_noise: float = 0.0,
-               observation_frame: str = "world", reward_weights: dict[str, float] | None = None,
-               error_integral: float | None = None, **task_options: Any) -> None:
+    def _build(
+        self,
+        task_class: type[Task],
+        num_envs: int,
+        *,
+        vehicle="quad_x",
+        model: str = "model1",
+        wind=None,
+        control_hz: float = 100.0,
+        physics_hz: float = 500.0,
+        episode_seconds: float | None = None,
+        randomize=None,
+        obs_noise: float = 0.0,
+        observation_frame: str = "world",
+        reward_weights: dict[str, float] | None = None,
+        error_integral: float | None = None,
+        **task_options: Any,
+    ) -> None:
         from multirotor_gym.wind import make_wind
 
         # Every argument is checked before anything is built (one line naming the
@@ -366,20 +412,26 @@ class EpisodeBatch:
         control_hz, physics_hz = check_rates(control_hz, physics_hz)
         seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
         check_number("episode_seconds", seconds, 1.0 / control_hz, MAX_EPISODE_SECONDS, "s")
-        obs_noise = check_number("obs_noise", obs_noise, 0.0, MAX_OBS_NOISE,
-                                 "(std of the Gaussian noise on every observation entry)")
+        obs_noise = check_number(
+            "obs_noise", obs_noise, 0.0, MAX_OBS_NOISE, "(std of the Gaussian noise on every observation entry)"
+        )
         if observation_frame not in OBSERVATION_FRAMES:
             raise ValueError(f"observation_frame must be one of {list(OBSERVATION_FRAMES)}, got {observation_frame!r}")
         if error_integral is not None:
             if isinstance(error_integral, bool) or not isinstance(error_integral, numbers.Real):
-                raise ValueError(f"error_integral must be None or 0 (off) or a time constant in (0, "
-                                 f"{MAX_ERROR_INTEGRAL:g}] s, got {error_integral!r}")
-            check_number("error_integral", error_integral, 0.0, MAX_ERROR_INTEGRAL,
-                         "s (None or 0: off; else the time constant)")
+                raise ValueError(
+                    f"error_integral must be None or 0 (off) or a time constant in (0, "
+                    f"{MAX_ERROR_INTEGRAL:g}] s, got {error_integral!r}"
+                )
+            check_number(
+                "error_integral", error_integral, 0.0, MAX_ERROR_INTEGRAL, "s (None or 0: off; else the time constant)"
+            )
         weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
         if reward_weights is not None and not isinstance(reward_weights, Mapping):
-            raise ValueError(f"reward_weights must be a dict {{name: weight}} with names in {sorted(weights)}, "
-                             f"got {type(reward_weights).__name__} {reward_weights!r}")
+            raise ValueError(
+                f"reward_weights must be a dict {{name: weight}} with names in {sorted(weights)}, "
+                f"got {type(reward_weights).__name__} {reward_weights!r}"
+            )
         for key, value in (reward_weights or {}).items():
             if key not in weights:
                 raise ValueError(f"unknown reward weight {key!r}; valid: {sorted(weights)}")
@@ -417,12 +469,32 @@ class EpisodeBatch:
         b = 2 * self.task.bound
         heading = 2 if observation_frame == "heading" else 0
         integral = np.full(3 if self.error_integral else 0, b * (self.error_integral or 0.0))
-        self.obs_low = np.concatenate([np.full(3, -b), np.full(3, -VELOCITY_BOUND), np.full(9, -1.0),
-                                       np.full(3, -MAX_RATE), np.full(n, -1.0), np.full(n, -1.0), lo_x, -integral,
-                                       np.full(heading, -1.0)])
-        self.obs_high = np.concatenate([np.full(3, b), np.full(3, VELOCITY_BOUND), np.full(9, 1.0),
-                                        np.full(3, MAX_RATE), np.full(n, max(4.0, omega_max)), np.full(n, 1.0),
-                                        hi_x, integral, np.full(heading, 1.0)])
+        self.obs_low = np.concatenate(
+            [
+                np.full(3, -b),
+                np.full(3, -VELOCITY_BOUND),
+                np.full(9, -1.0),
+                np.full(3, -MAX_RATE),
+                np.full(n, -1.0),
+                np.full(n, -1.0),
+                lo_x,
+                -integral,
+                np.full(heading, -1.0),
+            ]
+        )
+        self.obs_high = np.concatenate(
+            [
+                np.full(3, b),
+                np.full(3, VELOCITY_BOUND),
+                np.full(9, 1.0),
+                np.full(3, MAX_RATE),
+                np.full(n, max(4.0, omega_max)),
+                np.full(n, 1.0),
+                hi_x,
+                integral,
+                np.full(heading, 1.0),
+            ]
+        )
         self.obs_dim = self.obs_low.size
         self._no_noise = np.zeros((0, 0))
         self._all_rows = np.arange(B, dtype=np.int64)
@@ -473,9 +545,26 @@ class EpisodeBatch:
             decay = math.exp(-sim.control_dt / self.error_integral)
             self.integral *= decay
             self.integral += (1.0 - decay) * self.error_integral * error
-        _common_terms(sim.state, sim.rotation, sim.velocity_world, sim.power, error,
-                      task.bonus_offset(), task.velocity_ref, task.yaw_ref, action, self.prev_action, self.hover_power,
-                      task.bound, task.ceiling, self._weight_vector, terms, self._norms, self._reason, reward)
+        _common_terms(
+            sim.state,
+            sim.rotation,
+            sim.velocity_world,
+            sim.power,
+            error,
+            task.bonus_offset(),
+            task.velocity_ref,
+            task.yaw_ref,
+            action,
+            self.prev_action,
+            self.hover_power,
+            task.bound,
+            task.ceiling,
+            self._weight_vector,
+            terms,
+            self._norms,
+            self._reason,
+            reward,
+        )
         reason = self._reason.copy()
         terminated = reason > 0
         self._step_terms = terms
@@ -518,9 +607,23 @@ class EpisodeBatch:
         extra = task.extra_obs()
         if self.error_integral:
             extra = np.concatenate([extra, task.to_observation_frame(self.integral)], axis=1)
-        _observation(rows, task.position_error(), sim.velocity_world, sim.rotation, sim.state, sim.heading,
-                     task.yaw_ref, sim.hover_speed, self.prev_action, np.ascontiguousarray(extra, dtype=np.float64),
-                     task.observation_frame == "heading", noise, self.obs_low, self.obs_high, out)
+        _observation(
+            rows,
+            task.position_error(),
+            sim.velocity_world,
+            sim.rotation,
+            sim.state,
+            sim.heading,
+            task.yaw_ref,
+            sim.hover_speed,
+            self.prev_action,
+            np.ascontiguousarray(extra, dtype=np.float64),
+            task.observation_frame == "heading",
+            noise,
+            self.obs_low,
+            self.obs_high,
+            out,
+        )
         return out
 
     def info(self, reason: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -552,8 +655,16 @@ class EpisodeBatch:
         return info
 
 
-def initial_state_near_hover(sim: BatchedSimulation, rng, centre: np.ndarray, radius: float, tilt_max: float,
-                             rate_max: float, speed_max: float, rotor_spread: float) -> np.ndarray:
+def initial_state_near_hover(
+    sim: BatchedSimulation,
+    rng,
+    centre: np.ndarray,
+    radius: float,
+    tilt_max: float,
+    rate_max: float,
+    speed_max: float,
+    rotor_spread: float,
+) -> np.ndarray:
     """Random initial states around ``centre`` (k, 3): position in a ball of
     ``radius``, tilt up to ``tilt_max`` [rad] about a random horizontal axis,
     random yaw, rates up to ``rate_max`` per axis, velocity up to ``speed_max``
@@ -583,5 +694,12 @@ def initial_state_near_hover(sim: BatchedSimulation, rng, centre: np.ndarray, ra
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = a.T
     bw, bx, by, bz = b.T
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=1)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=1,
+    )

@@ -65,8 +65,14 @@ class ForwardFlightTask(Task):
     extra_obs_dim = 7
     reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
 
-    def __init__(self, sim, min_airspeed: float = 0.0, max_airspeed: float = MAX_TRIM_AIRSPEED,
-                 command_period: float = 5.0, **options):
+    def __init__(
+        self,
+        sim,
+        min_airspeed: float = 0.0,
+        max_airspeed: float = MAX_TRIM_AIRSPEED,
+        command_period: float = 5.0,
+        **options,
+    ):
         super().__init__(sim, **options)
         lo = check_number("min_airspeed", min_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
         hi = check_number("max_airspeed", max_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
@@ -97,7 +103,10 @@ class ForwardFlightTask(Task):
         self._command(index, rng)
         speeds, attitude, v_body, rotor = self.table
         V = self.airspeed_cmd[index]
-        interp = lambda table: np.stack([np.interp(V, speeds, col) for col in table.T], axis=1)
+
+        def interp(table):
+            return np.stack([np.interp(V, speeds, col) for col in table.T], axis=1)
+
         roll_pitch = interp(attitude)
         state = np.zeros((k, self.sim.state.shape[1]))
         state[:, 2] = -ALTITUDE
@@ -134,16 +143,22 @@ class ForwardFlightTask(Task):
 
     def extra_obs(self):
         d = self._heading_error()
-        return np.concatenate([self.to_observation_frame(self.velocity_ref)[:, :2],
-                               self.to_observation_frame(self._air_error()), np.sin(d)[:, None], np.cos(d)[:, None]], 1)
+        return np.concatenate(
+            [
+                self.to_observation_frame(self.velocity_ref)[:, :2],
+                self.to_observation_frame(self._air_error()),
+                np.sin(d)[:, None],
+                np.cos(d)[:, None],
+            ],
+            1,
+        )
 
     def reward_terms(self):
         # Capped like the common terms: the penalty of a step survived stays above the crash penalty.
         return {"airspeed": np.minimum(np.linalg.norm(self._air_error(), axis=1), AIRSPEED_ERROR_CAP)}
 
     def success(self, error, rate):
-        return ((np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5)
-                & self.heading_held(HEADING_TOLERANCE))
+        return (np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5) & self.heading_held(HEADING_TOLERANCE)
 
 
 class ForwardFlightEnv(MultirotorEnv):

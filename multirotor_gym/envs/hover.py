@@ -44,14 +44,26 @@ class HoverTask(Task):
     default_episode_seconds = 10.0
     reward_weights = {"precision": 2.0, "rate": 0.05, "heading": 0.3}
 
-    def __init__(self, sim, start_radius: float = 2.0, tilt_max_deg: float = 45.0, rate_max: float = 1.0,
-                 speed_max: float = 1.0, yaw_target: float | str = 0.0, **options) -> None:
+    def __init__(
+        self,
+        sim,
+        start_radius: float = 2.0,
+        tilt_max_deg: float = 45.0,
+        rate_max: float = 1.0,
+        speed_max: float = 1.0,
+        yaw_target: float | str = 0.0,
+        **options,
+    ) -> None:
         super().__init__(sim, **options)
         if not (yaw_target == "start" or (isinstance(yaw_target, (int, float)) and abs(yaw_target) <= np.pi)):
             raise ValueError(f"yaw_target must be 'start' or a heading in [-pi, pi] rad, got {yaw_target!r}")
         self.yaw_target = yaw_target
-        for key, value, hi in (("start_radius", start_radius, 10.0), ("tilt_max_deg", tilt_max_deg, 90.0),
-                               ("rate_max", rate_max, 10.0), ("speed_max", speed_max, 10.0)):
+        for key, value, hi in (
+            ("start_radius", start_radius, 10.0),
+            ("tilt_max_deg", tilt_max_deg, 90.0),
+            ("rate_max", rate_max, 10.0),
+            ("speed_max", speed_max, 10.0),
+        ):
             if not (isinstance(value, (int, float)) and 0.0 <= value <= hi):
                 raise ValueError(f"{key} must be in [0, {hi}], got {value!r}")
         self.start_radius = float(start_radius)
@@ -61,8 +73,9 @@ class HoverTask(Task):
 
     def sample_episode(self, index, rng):
         self.target[index] = [0.0, 0.0, -HOVER_ALTITUDE]
-        states = initial_state_near_hover(self.sim, rng, self.target[index], self.start_radius, self.tilt_max,
-                                          self.rate_max, self.speed_max, 0.2)
+        states = initial_state_near_hover(
+            self.sim, rng, self.target[index], self.start_radius, self.tilt_max, self.rate_max, self.speed_max, 0.2
+        )
         if self.yaw_target == "start":
             self.yaw_ref[index] = quat_to_euler(states[:, 6:10])[..., 2]
         else:

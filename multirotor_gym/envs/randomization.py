@@ -35,8 +35,9 @@ class Randomization:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)
-                                               and 0.0 <= value < 0.5):
+            if isinstance(value, bool) or not (
+                isinstance(value, (int, float)) and math.isfinite(value) and 0.0 <= value < 0.5
+            ):
                 raise ValueError(f"randomize.{f.name} must be a fraction in [0, 0.5), got {value!r}")
 
     @property
@@ -44,7 +45,7 @@ class Randomization:
         return any(getattr(self, f.name) > 0 for f in fields(self))
 
     @classmethod
-    def from_arg(cls, arg) -> "Randomization":
+    def from_arg(cls, arg) -> Randomization:
         """None/False -> none; True -> `DEFAULT_RANDOMIZATION`; a float -> that fraction on
         every group; a dict -> per-group fractions; a Randomization -> itself."""
         if arg is None or arg is False:

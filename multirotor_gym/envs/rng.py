@@ -16,7 +16,7 @@ models, tasks) therefore stay reproducible env by env.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -33,7 +33,7 @@ def _shape(size, count: int) -> tuple[int, ...]:
 class _Streams:
     """Generator-like draws over the envs ``index`` of a `BatchRandom`."""
 
-    def __init__(self, owner: "BatchRandom", index: np.ndarray) -> None:
+    def __init__(self, owner: BatchRandom, index: np.ndarray) -> None:
         self._owner = owner
         self._index = np.asarray(index, dtype=np.int64)
 

@@ -25,7 +25,6 @@ from multirotor_gym.physics.trim import hover_speed_estimate
 from multirotor_gym.vehicles import get_vehicle
 from multirotor_gym.vehicles.spec import VehicleSpec
 
-
 #: Allowed ranges of the env arguments (checked at construction).
 CONTROL_HZ_RANGE = (1.0, 1000.0)  # Hz
 PHYSICS_HZ_RANGE = (50.0, 20000.0)  # Hz: RK4 needs a step well below the motors' ~20-70 ms time constants
@@ -50,7 +49,9 @@ def check_rates(control_hz, physics_hz) -> tuple[float, float]:
     physics_hz = check_number("physics_hz", physics_hz, *PHYSICS_HZ_RANGE, "Hz")
     ratio = physics_hz / control_hz
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-        raise ValueError(f"physics_hz ({physics_hz:g}) must be an integer multiple (>= 1) of control_hz ({control_hz:g})")
+        raise ValueError(
+            f"physics_hz ({physics_hz:g}) must be an integer multiple (>= 1) of control_hz ({control_hz:g})"
+        )
     return control_hz, physics_hz
 
 
@@ -110,8 +111,16 @@ class BatchedSimulation:
         randomize: see `Randomization.from_arg`.
     """
 
-    def __init__(self, vehicle="quad_x", num_envs: int = 1, model: str = "model1", control_hz: float = 100.0,
-                 physics_hz: float = 500.0, wind=None, randomize=None) -> None:
+    def __init__(
+        self,
+        vehicle="quad_x",
+        num_envs: int = 1,
+        model: str = "model1",
+        control_hz: float = 100.0,
+        physics_hz: float = 500.0,
+        wind=None,
+        randomize=None,
+    ) -> None:
         num_envs = check_num_envs(num_envs)
         control_hz, physics_hz = check_rates(control_hz, physics_hz)
         ratio = physics_hz / control_hz
@@ -172,14 +181,23 @@ class BatchedSimulation:
         np.copyto(self.voltage, voltage)
         if self.wind is not None:
             self.wind_world[:] = self.wind.step(self.control_dt, self.state[:, 0:3], self.velocity_world)
-        step_inplace(self.state, self.voltage, self.wind_world, self.params, self.physics_dt, self.substeps,
-                     self._work)
+        step_inplace(self.state, self.voltage, self.wind_world, self.params, self.physics_dt, self.substeps, self._work)
         self.time += self.control_dt
         self.update_derived()
 
     def update_derived(self) -> None:
-        _derived(self.state, self.voltage, self.wind_world, self.params, self.rotation.reshape(-1, 9), self.heading,
-                 self.velocity_world, self.air_velocity, self.current, self.power)
+        _derived(
+            self.state,
+            self.voltage,
+            self.wind_world,
+            self.params,
+            self.rotation.reshape(-1, 9),
+            self.heading,
+            self.velocity_world,
+            self.air_velocity,
+            self.current,
+            self.power,
+        )
 
     # -- views -------------------------------------------------------------
     @property

@@ -40,8 +40,9 @@ class MultirotorVectorEnv(VectorEnv):
         self.render_mode = render_mode
         n = self.batch.num_rotors
         self.single_action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
-        self.single_observation_space = spaces.Box(self.batch.obs_low.astype(np.float32),
-                                                   self.batch.obs_high.astype(np.float32), dtype=np.float32)
+        self.single_observation_space = spaces.Box(
+            self.batch.obs_low.astype(np.float32), self.batch.obs_high.astype(np.float32), dtype=np.float32
+        )
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._started = False

@@ -34,7 +34,6 @@ from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, check_number, initial_state_near_hover
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 
-
 #: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
 PROGRESS_LOSS_CAP = 0.5
 
@@ -49,8 +48,11 @@ class WaypointTask(Task):
 
     def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
         super().__init__(sim, **options)
-        if isinstance(num_waypoints, bool) or not isinstance(num_waypoints, numbers.Integral) \
-                or not 1 <= num_waypoints <= 50:
+        if (
+            isinstance(num_waypoints, bool)
+            or not isinstance(num_waypoints, numbers.Integral)
+            or not 1 <= num_waypoints <= 50
+        ):
             raise ValueError(f"num_waypoints must be an integer in [1, 50], got {num_waypoints!r}")
         if isinstance(lookahead, bool) or not isinstance(lookahead, numbers.Integral) or not 0 <= lookahead <= 10:
             raise ValueError(f"lookahead must be an integer in [0, 10], got {lookahead!r}")
@@ -89,7 +91,7 @@ class WaypointTask(Task):
         self.yaw_ref[index] = 0.0
         legs = np.linalg.norm(np.diff(points, axis=1), axis=2)  # (k, K - 1)
         rest = np.zeros((k, K + 1))
-        rest[:, :K - 1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
+        rest[:, : K - 1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
         self._rest[index] = rest
         states = initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
         self._course_left[index] = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1) + rest[:, 0]

@@ -60,7 +60,9 @@ def check_assumption4(spec: VehicleSpec, tol: float = 1e-9) -> tuple[float, floa
     if np.ptp(arms) > tol * max(l, 1.0):
         raise ValueError(f"compact form needs equal arm lengths (Assumption 4d), got {arms.tolist()}")
     if np.ptp(pos[:, 2]) > tol:
-        raise ValueError(f"compact form needs coplanar rotors at one height (Assumption 4e), got z={pos[:, 2].tolist()}")
+        raise ValueError(
+            f"compact form needs coplanar rotors at one height (Assumption 4e), got z={pos[:, 2].tolist()}"
+        )
     theta = np.arctan2(pos[:, 1], pos[:, 0])
     order = np.argsort(theta)
     gaps = np.diff(np.concatenate([theta[order], theta[order][:1] + 2 * math.pi]))
@@ -142,7 +144,7 @@ def compact_regressors(spec: VehicleSpec, v_air, omega, rotor_speed) -> np.ndarr
     put("CHmux", MZ, -R * (u * da + v * de))
     put("CHmuxmuz", MZ, 0.5 * n * l**2 * (u * p + v * q))
     # Eq. 31c and the thrust parts of 31d, 31e.
-    put("CT0", FZ, -R**2 * n * d2t)
+    put("CT0", FZ, -(R**2) * n * d2t)
     put("CT0", MX, R**2 * d2a)
     put("CT0", MY, R**2 * d2e)
     put("CTmu0", FZ, R * n * nu0 * dt)
@@ -156,11 +158,11 @@ def compact_regressors(spec: VehicleSpec, v_air, omega, rotor_speed) -> np.ndarr
     put("CTmuz", MX, -R * (w * da - dL))
     put("CTmuz", MY, -R * (w * de - dM))
     # Rotor rolling moments (31d, 31e) and torques (31f).
-    put("CRmux", MX, -R**2 * u * dr)
-    put("CRmux", MY, -R**2 * v * dr)
+    put("CRmux", MX, -(R**2) * u * dr)
+    put("CRmux", MY, -(R**2) * v * dr)
     put("CQ0", MZ, R**3 * d2r)
     put("CQmu0", MZ, R**2 * nu0 * dr)
-    put("CQmux", MZ, -R**2 * vx * dr)
+    put("CQmux", MZ, -(R**2) * vx * dr)
     put("CQmuz", MZ, R**2 * (w * dr - dN))
     put("CQmuz2", MZ, -R * dN2)
     return spec.air_density * math.pi * R**2 * H

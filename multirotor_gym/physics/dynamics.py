@@ -96,8 +96,15 @@ def step(
     return x.reshape(batch + (x.shape[1],))
 
 
-def step_inplace(x: np.ndarray, volt: np.ndarray, wind: np.ndarray, prm: np.ndarray, dt: float, substeps: int,
-                 work: np.ndarray | None = None) -> None:
+def step_inplace(
+    x: np.ndarray,
+    volt: np.ndarray,
+    wind: np.ndarray,
+    prm: np.ndarray,
+    dt: float,
+    substeps: int,
+    work: np.ndarray | None = None,
+) -> None:
     """Low-level in-place RK4 on already-checked C-contiguous float64 arrays:
     x (B, 13+N), volt (B, N), wind (B, 3), prm (B, P). For hot loops (the
     vector environment); ``work`` (B, 5, 13+N) may be passed to avoid allocation."""

@@ -27,8 +27,8 @@ from multirotor_gym.threads import apply_early_defaults
 # (`multirotor_gym.threads` has the measurements behind both).
 apply_early_defaults()
 
+from multirotor_gym.physics.params import COEF_INDEX as _CI
 from multirotor_gym.physics.params import (
-    COEF_INDEX as _CI,
     DRAG_AREA,
     GRAVITY,
     INERTIA,

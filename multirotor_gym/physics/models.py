@@ -26,9 +26,7 @@ MODELS: tuple[str, ...] = ("model1", "model2", "model3")
 DEFAULT_MODEL = "model1"
 
 #: Coefficients switched off by Assumption 8 (constant inflow).
-CONSTANT_INFLOW_OFF: frozenset[str] = frozenset(
-    {"CHmux2", "CTmux", "CRmux2", "CQmux", "CQmu0mux", "CQmuxmuz"}
-)
+CONSTANT_INFLOW_OFF: frozenset[str] = frozenset({"CHmux2", "CTmux", "CRmux2", "CQmux", "CQmu0mux", "CQmuxmuz"})
 
 
 def check_model(model: str) -> str:

@@ -90,7 +90,7 @@ def trim(
         return quat, rot, rot.T @ v_world, z[2:] * omega_h
 
     def residual(z):
-        quat, rot, v_body, omega_r = unpack(z)
+        _quat, rot, v_body, omega_r = unpack(z)
         force, moment = rotor_wrench(spec, v_body, np.zeros(3), omega_r, zeros_n, model)
         force = force + spec.mass * rot.T @ np.array([0.0, 0.0, spec.gravity])
         res = [force / weight, moment / (weight * arm)]
@@ -100,7 +100,7 @@ def trim(
 
     z0 = np.concatenate([[0.0, -0.02 * airspeed], np.ones(n)])
     sol = least_squares(residual, z0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    quat, rot, v_body, omega_r = unpack(sol.x)
+    quat, _rot, v_body, omega_r = unpack(sol.x)
     torque = rotor_torque(spec, v_body, np.zeros(3), omega_r, model)
     voltage = steady_voltage(spec, omega_r, torque)
     force, _ = rotor_wrench(spec, v_body, np.zeros(3), omega_r, zeros_n, model)

@@ -148,8 +148,12 @@ def plot_episode(
             cw = spec.spin_directions[i] > 0
             # Vary lightness per rotor so same-spin rotors stay distinguishable.
             ax.plot(
-                times, omega[:, i], color=CW_COLOR if cw else CCW_COLOR, ls="-" if cw else "--",
-                alpha=1.0 - 0.5 * i / max(n - 1, 1), label=f"rotor {i} ({'CW' if cw else 'CCW'})",
+                times,
+                omega[:, i],
+                color=CW_COLOR if cw else CCW_COLOR,
+                ls="-" if cw else "--",
+                alpha=1.0 - 0.5 * i / max(n - 1, 1),
+                label=f"rotor {i} ({'CW' if cw else 'CCW'})",
             )
         else:
             ax.plot(times, omega[:, i], label=f"rotor {i}")

@@ -244,7 +244,13 @@ class MultirotorRenderer:
         self._axes_lines = [ax.plot(*empty, color=c, lw=lw, zorder=4)[0] for c in AXIS_COLORS]
 
         self._text = self.fig.text(
-            0.02, 0.98, "", ha="left", va="top", fontsize=8 * s, family="monospace",
+            0.02,
+            0.98,
+            "",
+            ha="left",
+            va="top",
+            fontsize=8 * s,
+            family="monospace",
             bbox=dict(boxstyle="round,pad=0.3", fc="white", ec="0.7", alpha=0.85),
         )
         if legend:
@@ -256,12 +262,24 @@ class MultirotorRenderer:
                 Line2D([], [], color=AXIS_COLORS[2], lw=lw, label="b3 down"),
             ]
             self.fig.legend(
-                handles=handles, loc="lower center", fontsize=6.5 * s, ncol=5, frameon=False,
-                handlelength=1.2, handletextpad=0.4, columnspacing=0.9, borderaxespad=0.2,
+                handles=handles,
+                loc="lower center",
+                fontsize=6.5 * s,
+                ncol=5,
+                frameon=False,
+                handlelength=1.2,
+                handletextpad=0.4,
+                columnspacing=0.9,
+                borderaxespad=0.2,
             )
         self.fig.text(
-            0.98, 0.98, f"{getattr(self.spec, 'name', '')} | {self._camera}", ha="right", va="top",
-            fontsize=7 * s, color="0.35",
+            0.98,
+            0.98,
+            f"{getattr(self.spec, 'name', '')} | {self._camera}",
+            ha="right",
+            va="top",
+            fontsize=7 * s,
+            color="0.35",
         )
 
     def reset(self) -> None:

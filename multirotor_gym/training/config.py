@@ -138,12 +138,16 @@ def parse_override(text: str) -> tuple[str, Any]:
         parsed = tomllib.loads(f"v = {raw}")
     except tomllib.TOMLDecodeError as exc:
         if raw in _NOT_TOML:
-            hint = f"write {_NOT_TOML[raw]}" if _NOT_TOML[raw] else "TOML has no null: leave the key out for the default"
+            hint = (
+                f"write {_NOT_TOML[raw]}" if _NOT_TOML[raw] else "TOML has no null: leave the key out for the default"
+            )
             raise ConfigError(f"override {text!r}: {raw} is not a TOML value ({hint})") from None
         if BARE_WORD.match(raw):
             return key, raw
-        raise ConfigError(f"override {text!r}: the value is not valid TOML ({exc}); quote a string that is more "
-                          f"than one bare word, e.g. {key}='\"...\"'") from None
+        raise ConfigError(
+            f"override {text!r}: the value is not valid TOML ({exc}); quote a string that is more "
+            f"than one bare word, e.g. {key}='\"...\"'"
+        ) from None
     if list(parsed) != ["v"]:
         raise ConfigError(f"override {text!r}: the value must be one TOML value, not several assignments")
     return key, parsed["v"]
@@ -224,13 +228,23 @@ class TrainConfig:
         if unknown:
             raise ConfigError(f"unknown hyperparameter(s) {unknown} for {self.algo}; valid: {sorted(valid)}")
         hp = self.hyperparams
-        for key in ("n_envs", "total_timesteps", "eval_freq", "eval_episodes", "checkpoint_freq", "n_steps",
-                    "batch_size", "n_epochs", "buffer_size"):
+        for key in (
+            "n_envs",
+            "total_timesteps",
+            "eval_freq",
+            "eval_episodes",
+            "checkpoint_freq",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "buffer_size",
+        ):
             if key in hp:
                 _check_positive(key, hp[key], int)
         for key in ("gamma", "gae_lambda"):
-            if key in hp and not (isinstance(hp[key], (int, float)) and not isinstance(hp[key], bool)
-                                  and 0 < hp[key] <= 1):
+            if key in hp and not (
+                isinstance(hp[key], (int, float)) and not isinstance(hp[key], bool) and 0 < hp[key] <= 1
+            ):
                 raise ConfigError(f"hyperparameter {key} must be in (0, 1], got {hp[key]!r}")
         for key in ("learning_rate", "clip_range"):
             if key in hp:
@@ -242,14 +256,15 @@ class TrainConfig:
         if "normalize" in hp and not isinstance(hp["normalize"], bool):
             raise ConfigError(f"hyperparameter normalize must be true or false, got {hp['normalize']!r}")
         if "policy" in hp and not isinstance(hp["policy"], str):
-            raise ConfigError(f"hyperparameter policy must be a policy class name such as MlpPolicy, "
-                              f"got {hp['policy']!r}")
+            raise ConfigError(
+                f"hyperparameter policy must be a policy class name such as MlpPolicy, got {hp['policy']!r}"
+            )
         for key in ("env_kwargs", "policy_kwargs"):
             if key in hp and not isinstance(hp[key], dict):
                 raise ConfigError(f"hyperparameter {key} must be a table, got {hp[key]!r}")
 
     @classmethod
-    def build(cls, algo: str, env_id: str, overrides: list[str] | None = None, **fields: Any) -> "TrainConfig":
+    def build(cls, algo: str, env_id: str, overrides: list[str] | None = None, **fields: Any) -> TrainConfig:
         """Defaults from the versioned hyperparameter file, then ``key=value`` overrides
         (`apply_overrides`)."""
         hp = apply_overrides(load_hyperparams(algo, env_id), overrides)
@@ -285,7 +300,7 @@ class TrainConfig:
         return atomic_write_text(path, tomli_w.dumps(self.to_dict()))
 
     @classmethod
-    def load(cls, path: str | Path) -> "TrainConfig":
+    def load(cls, path: str | Path) -> TrainConfig:
         """Read a configuration written by `save` (or by hand); any problem is one
         line naming the file (`ConfigError`; `FileNotFoundError` when it is missing)."""
         path = Path(path)

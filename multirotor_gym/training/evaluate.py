@@ -22,11 +22,10 @@ the motors, sum of power * dt [J].
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
-
 
 
 @dataclass(frozen=True)
@@ -69,8 +68,9 @@ def summarise(metrics: list[dict[str, float]]) -> dict[str, float]:
     }
 
 
-def run_episodes(env_id: str, act: Callable[[np.ndarray, object], np.ndarray], episodes: int = 100,
-                 seed: int = 0, **env_kwargs) -> list[EpisodeRecord]:
+def run_episodes(
+    env_id: str, act: Callable[[np.ndarray, object], np.ndarray], episodes: int = 100, seed: int = 0, **env_kwargs
+) -> list[EpisodeRecord]:
     """Run ``episodes`` seeded episodes in parallel in the native vector env (env i
     seeded ``seed + i``, one episode each). ``act(obs, venv)`` returns (episodes, N)
     actions; ``venv`` gives controllers access to states and references."""
@@ -95,8 +95,9 @@ def run_episodes(env_id: str, act: Callable[[np.ndarray, object], np.ndarray], e
             error[i].append(float(s["position_error"][i]))
             power[i].append(float(s["power"][i]))
             if done[i]:
-                records[i] = EpisodeRecord(np.array(success[i]), np.array(error[i]), np.array(power[i]),
-                                           bool(terminated[i]), dt)
+                records[i] = EpisodeRecord(
+                    np.array(success[i]), np.array(error[i]), np.array(power[i]), bool(terminated[i]), dt
+                )
                 active[i] = False
                 ended[i] = True
     venv.close()
@@ -129,6 +130,8 @@ def format_table(rows: list[tuple[str, dict[str, float]]]) -> str:
     head = f"{'setting':<34} {'success':>8} {'crash':>7} {'mean err [m]':>13} {'worst err [m]':>14} {'energy [J]':>11}"
     lines = [head, "-" * len(head)]
     for name, s in rows:
-        lines.append(f"{name:<34} {100 * s['success_rate']:>7.1f}% {100 * s['crash_rate']:>6.1f}% "
-                     f"{s['mean_error']:>13.3f} {s['worst_error']:>14.3f} {s['energy']:>11.0f}")
+        lines.append(
+            f"{name:<34} {100 * s['success_rate']:>7.1f}% {100 * s['crash_rate']:>6.1f}% "
+            f"{s['mean_error']:>13.3f} {s['worst_error']:>14.3f} {s['energy']:>11.0f}"
+        )
     return "\n".join(lines)

@@ -68,8 +68,9 @@ import json
 import math
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any, Callable
+from typing import Any
 
 from multirotor_gym.training.evaluate import evaluate_policy_fn, task_class
 
@@ -162,8 +163,11 @@ def _defaults() -> dict[str, Any]:
     """The env's keyword defaults (`EpisodeBatch._build`)."""
     from multirotor_gym.envs.core import EpisodeBatch
 
-    return {name: p.default for name, p in inspect.signature(EpisodeBatch._build).parameters.items()
-            if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    return {
+        name: p.default
+        for name, p in inspect.signature(EpisodeBatch._build).parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY
+    }
 
 
 def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -174,8 +178,17 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     from multirotor_gym.envs.randomization import Randomization
 
     task = task_class(env_id)
-    out = {"vehicle": "quad_x", "randomize": None, "wind": None, "episode_seconds": None, "control_hz": 100.0,
-           "obs_noise": 0.0, "model": "model1", **_defaults(), **task.prepare_options(dict(env_kwargs))}
+    out = {
+        "vehicle": "quad_x",
+        "randomize": None,
+        "wind": None,
+        "episode_seconds": None,
+        "control_hz": 100.0,
+        "obs_noise": 0.0,
+        "model": "model1",
+        **_defaults(),
+        **task.prepare_options(dict(env_kwargs)),
+    }
     out["vehicle"] = get_vehicle(out["vehicle"])
     out["randomize"] = Randomization.from_arg(out["randomize"])
     if isinstance(out["wind"], str) and out["wind"] == "none":
@@ -210,14 +223,26 @@ def baseline_policy(kwargs: dict[str, Any], design_kwargs: dict[str, Any], noise
     the row's ``obs_noise`` as its std."""
     from agents.controllers import ControllerPolicy
 
-    return ControllerPolicy(design_kwargs["vehicle"], control_hz=float(kwargs["control_hz"]),
-                            state_noise=kwargs["obs_noise"], noise_seed=noise_seed, model=design_kwargs["model"],
-                            attitude_noise=BASELINE_ATTITUDE_FACTOR * kwargs["obs_noise"])
+    return ControllerPolicy(
+        design_kwargs["vehicle"],
+        control_hz=float(kwargs["control_hz"]),
+        state_noise=kwargs["obs_noise"],
+        noise_seed=noise_seed,
+        model=design_kwargs["model"],
+        attitude_noise=BASELINE_ATTITUDE_FACTOR * kwargs["obs_noise"],
+    )
 
 
-def run_panel(env_id: str, act: Callable, env_kwargs: dict[str, Any] | None = None, episodes: int = 100,
-              seed: int = 100_000, baseline: str | None = "flown", conditions: list[Condition] | None = None,
-              progress: Callable[[str], None] | None = None) -> list[PanelRow]:
+def run_panel(
+    env_id: str,
+    act: Callable,
+    env_kwargs: dict[str, Any] | None = None,
+    episodes: int = 100,
+    seed: int = 100_000,
+    baseline: str | None = "flown",
+    conditions: list[Condition] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[PanelRow]:
     """Evaluate ``act`` (and the baseline, see the module doc) over ``conditions``
     (default `panel_conditions(env_id, env_kwargs)`), ``episodes`` seeded episodes
     each from ``seed``. ``progress(line)`` is called as each condition finishes.
@@ -250,8 +275,9 @@ def run_panel(env_id: str, act: Callable, env_kwargs: dict[str, Any] | None = No
                 row.policy = evaluate_policy_fn(env_id, act, episodes, seed, **kwargs)
                 if baseline is not None:
                     design = resolved if baseline == "flown" else trained_resolved
-                    row.baseline = evaluate_policy_fn(env_id, baseline_policy(resolved, design, seed), episodes, seed,
-                                                      **kwargs)
+                    row.baseline = evaluate_policy_fn(
+                        env_id, baseline_policy(resolved, design, seed), episodes, seed, **kwargs
+                    )
         except Exception as exc:  # reported in the table, the other rows still run
             row.status, row.reason = "failed", f"{type(exc).__name__}: {exc}"
             row.note = traceback.format_exc(limit=3)
@@ -269,14 +295,16 @@ def _rate(summary: dict[str, float] | None) -> str:
 def _progress_text(row: PanelRow) -> str:
     if row.status != "ran":
         return f"{row.name}: {row.status}: {row.reason.splitlines()[0] if row.reason else ''}"
-    return (f"{row.name}: policy {_rate(row.policy)}, cascaded {_rate(row.baseline)} ({row.seconds:.0f} s)")
+    return f"{row.name}: policy {_rate(row.policy)}, cascaded {_rate(row.baseline)} ({row.seconds:.0f} s)"
 
 
 def _cells(summary: dict[str, float] | None) -> str:
     if summary is None:
         return f"{'-':>8} {'-':>7} {'-':>9} {'-':>9}"
-    return (f"{100 * summary['success_rate']:>7.1f}% {100 * summary['crash_rate']:>6.1f}% "
-            f"{summary['mean_error']:>9.3f} {summary['worst_error']:>9.3f}")
+    return (
+        f"{100 * summary['success_rate']:>7.1f}% {100 * summary['crash_rate']:>6.1f}% "
+        f"{summary['mean_error']:>9.3f} {summary['worst_error']:>9.3f}"
+    )
 
 
 def format_panel(rows: list[PanelRow]) -> str:

@@ -149,8 +149,12 @@ def _stop_on_signals(stop):
         if stop.signal is not None:
             raise KeyboardInterrupt
         stop.signal = signal.Signals(signum).name
-        print(f"\n{stop.signal}: stopping training at the next step and saving the run "
-              "(send it again to abort without saving)", file=sys.stderr, flush=True)
+        print(
+            f"\n{stop.signal}: stopping training at the next step and saving the run "
+            "(send it again to abort without saving)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     previous = {}
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -217,8 +221,9 @@ def read_status(run: str | Path) -> dict | None:
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise RunFolderError(f"{path}: not a JSON status file ({_one_line(exc)})") from None
     if not isinstance(status, dict) or status.get("state") not in STATES or not isinstance(status.get("steps"), int):
-        raise RunFolderError(f"{path}: expected {{\"state\": {' | '.join(STATES)}, \"steps\": <int>, ...}}, "
-                             f"got {json.dumps(status)[:80]}")
+        raise RunFolderError(
+            f'{path}: expected {{"state": {" | ".join(STATES)}, "steps": <int>, ...}}, got {json.dumps(status)[:80]}'
+        )
     return status
 
 
@@ -307,13 +312,19 @@ def resume_point(run: str | Path) -> ResumePoint:
     if final.is_file():
         final_steps = model_steps(final)
         status = read_status(run)
-        if status is not None and status["state"] in ("completed", "interrupted") and status.get("saved") \
-                and status["steps"] == final_steps:
+        if (
+            status is not None
+            and status["state"] in ("completed", "interrupted")
+            and status.get("saved")
+            and status["steps"] == final_steps
+        ):
             candidates = []
         candidates.append((final_steps, 1, final, run / "vecnormalize.pkl"))
     if not candidates:
-        raise RunFolderError(f"{run}: nothing to resume (no model.zip and no checkpoints/rl_model_<steps>_steps.zip); "
-                             "use --overwrite to start it over")
+        raise RunFolderError(
+            f"{run}: nothing to resume (no model.zip and no checkpoints/rl_model_<steps>_steps.zip); "
+            "use --overwrite to start it over"
+        )
     steps, is_final, model, stats = max(candidates, key=lambda c: c[:2])
     buffer = run / f"replay_buffer_{steps}_steps.pkl"
     return ResumePoint(steps, model, stats, buffer if is_final and buffer.is_file() else None)
@@ -329,8 +340,10 @@ def _refuse_unless_free(out: Path, overwrite: bool) -> None:
         return
     if not overwrite:
         shown = ", ".join(held[:4]) + (", ..." if len(held) > 4 else "")
-        raise RunFolderError(f"{out} already holds a run ({shown}): add --resume to continue it, --overwrite to move it "
-                             "aside and start over, or choose another --output")
+        raise RunFolderError(
+            f"{out} already holds a run ({shown}): add --resume to continue it, --overwrite to move it "
+            "aside and start over, or choose another --output"
+        )
     cwd = Path.cwd().resolve()
     if out.resolve() == cwd or out.resolve() in cwd.parents:
         raise RunFolderError(f"{out}: cannot move aside the folder that holds the current directory")
@@ -366,7 +379,7 @@ def _restore_evaluations(evaluation, save_best, path: Path, steps: int) -> None:
             history = {key: data[key] for key in data.files}
         keep = history["timesteps"] <= steps
         results, lengths = history["results"][keep], history["ep_lengths"][keep]
-    except Exception as exc:  # noqa: BLE001 - any unreadable file is the same error for the user
+    except Exception as exc:
         raise RunFolderError(f"{path}: not an evaluation history ({_one_line(exc)})") from None
     evaluation.evaluations_timesteps = [int(t) for t in history["timesteps"][keep]]
     evaluation.evaluations_results = [list(r) for r in results]
@@ -377,16 +390,20 @@ def _restore_evaluations(evaluation, save_best, path: Path, steps: int) -> None:
         means = results.mean(axis=1)
         evaluation.best_mean_reward = float(means.max())
         evaluation.last_mean_reward = float(means[-1])
-        rates = (successes[keep].mean(axis=1) if successes is not None and len(successes) == len(keep)
-                 else np.zeros(len(means)))
+        rates = (
+            successes[keep].mean(axis=1)
+            if successes is not None and len(successes) == len(keep)
+            else np.zeros(len(means))
+        )
         save_best.best = max(zip(rates.tolist(), means.tolist()))
 
 
 # ---------------------------------------------------------------- training
 
 
-def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, resume: bool = False,
-          overwrite: bool = False) -> Path:
+def train(
+    config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, resume: bool = False, overwrite: bool = False
+) -> Path:
     """Run ``config``; returns the output folder (see the module's docstring for
     what it holds and how ``resume`` and ``overwrite`` treat an existing folder).
     After SIGINT/SIGTERM it returns normally with ``status.json`` "interrupted"."""
@@ -437,7 +454,7 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, r
             if point.replay_buffer is not None:
                 try:
                     model.load_replay_buffer(point.replay_buffer)
-                except Exception as exc:  # noqa: BLE001
+                except Exception as exc:
                     raise RunFolderError(f"{point.replay_buffer}: not a replay buffer ({_one_line(exc)})") from None
     except BaseException:
         for venv in (env, eval_env):
@@ -456,21 +473,35 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, r
         if point is None or _saved_config(out) != config:
             config.save(out / "config.toml")
         if point is None:
-            print(f"training {config.algo} on {config.env_id} ({config.n_envs} envs, {total:,} steps, seed "
-                  f"{config.seed}) -> {out}", flush=True)
+            print(
+                f"training {config.algo} on {config.env_id} ({config.n_envs} envs, {total:,} steps, seed "
+                f"{config.seed}) -> {out}",
+                flush=True,
+            )
         else:
-            print(f"resuming {out} at step {point.steps:,} of {total:,} from {point.model.relative_to(out)}"
-                  + (" with its replay buffer" if point.replay_buffer else ""), flush=True)
+            print(
+                f"resuming {out} at step {point.steps:,} of {total:,} from {point.model.relative_to(out)}"
+                + (" with its replay buffer" if point.replay_buffer else ""),
+                flush=True,
+            )
 
         n = config.n_envs
         eval_freq = max(1, int(hp.get("eval_freq", 200_000)) // n)
         checkpoint_freq = max(1, int(hp.get("checkpoint_freq", 1_000_000)) // n)
         save_best = _SaveBest(out / "best", normalize, evaluations=out / "evaluations.npz")
-        evaluation = EvalCallback(eval_env, n_eval_episodes=eval_episodes, eval_freq=eval_freq, log_path=str(out),
-                                  deterministic=True, verbose=verbose, callback_after_eval=save_best)
+        evaluation = EvalCallback(
+            eval_env,
+            n_eval_episodes=eval_episodes,
+            eval_freq=eval_freq,
+            log_path=str(out),
+            deterministic=True,
+            verbose=verbose,
+            callback_after_eval=save_best,
+        )
         evaluation.log_path = str(out / ".evaluations.tmp.npz")  # written there, then moved by save_best
-        checkpointing = _Checkpoints(save_freq=checkpoint_freq, save_path=str(out / "checkpoints"),
-                                     save_vecnormalize=normalize, verbose=verbose)
+        checkpointing = _Checkpoints(
+            save_freq=checkpoint_freq, save_path=str(out / "checkpoints"), save_vecnormalize=normalize, verbose=verbose
+        )
         done_before = 0 if point is None else point.steps
         if point is not None:
             _restore_evaluations(evaluation, save_best, out / "evaluations.npz", point.steps)
@@ -480,8 +511,12 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, r
         _write_status(out, "running", done_before, **status, train_seconds=round(seconds_before, 1), saved=False)
         start = time.perf_counter()
         try:
-            model.learn(total_timesteps=total - done_before, callback=CallbackList([evaluation, checkpointing, stop]),
-                        progress_bar=progress_bar, reset_num_timesteps=point is None)
+            model.learn(
+                total_timesteps=total - done_before,
+                callback=CallbackList([evaluation, checkpointing, stop]),
+                progress_bar=progress_bar,
+                reset_num_timesteps=point is None,
+            )
             if stop.signal is not None and isinstance(model, OnPolicyAlgorithm):
                 # The unfinished rollout is discarded: the model has learned from the steps up to its last update.
                 model.num_timesteps = stop.rollout_end
@@ -504,18 +539,27 @@ def train(config: TrainConfig, progress_bar: bool = True, verbose: int = 0, *, r
             _write_status(out, state, steps, **status, train_seconds=round(seconds, 1), saved=True, **extra)
         except BaseException as exc:
             interrupted = isinstance(exc, KeyboardInterrupt)
-            _write_status(out, "interrupted" if interrupted else "failed", int(model.num_timesteps), **status,
-                          train_seconds=round(seconds_before + time.perf_counter() - start, 1), saved=False,
-                          error="aborted without saving" if interrupted else f"{type(exc).__name__}: {_one_line(exc)}")
+            _write_status(
+                out,
+                "interrupted" if interrupted else "failed",
+                int(model.num_timesteps),
+                **status,
+                train_seconds=round(seconds_before + time.perf_counter() - start, 1),
+                saved=False,
+                error="aborted without saving" if interrupted else f"{type(exc).__name__}: {_one_line(exc)}",
+            )
             raise
         finally:
             env.close()
             eval_env.close()
     if stop.signal is not None:
         saved = ["model.zip"] + ["vecnormalize.pkl"] * normalize + ([buffer.name] if buffer is not None else [])
-        print(f"{stop.signal}: interrupted at step {steps:,} of {total:,}; {', '.join(saved)}, train_time.txt and "
-              f"{STATUS_FILE} saved in {out}\n"
-              f"resume with: {resume_command(out)}", flush=True)
+        print(
+            f"{stop.signal}: interrupted at step {steps:,} of {total:,}; {', '.join(saved)}, train_time.txt and "
+            f"{STATUS_FILE} saved in {out}\n"
+            f"resume with: {resume_command(out)}",
+            flush=True,
+        )
     return out
 
 
@@ -531,15 +575,21 @@ def _check_resume(out: Path, config: TrainConfig, normalize: bool) -> ResumePoin
     saved = load_run_config(out)
     same = lambda c: (c.algo, c.env_id, c.seed, {k: v for k, v in c.hyperparams.items() if k != "total_timesteps"})  # noqa: E731
     if same(saved) != same(config):
-        raise RunFolderError(f"{out}/config.toml: the run was trained with another configuration than the one given; "
-                             "resume continues the run's own configuration (only total_timesteps may change)")
+        raise RunFolderError(
+            f"{out}/config.toml: the run was trained with another configuration than the one given; "
+            "resume continues the run's own configuration (only total_timesteps may change)"
+        )
     point = resume_point(out)
     if point.steps >= config.total_timesteps:
-        raise RunFolderError(f"{out}: already trained {point.steps:,} of its {config.total_timesteps:,} steps; "
-                             "give a larger --total-steps to train it further")
+        raise RunFolderError(
+            f"{out}: already trained {point.steps:,} of its {config.total_timesteps:,} steps; "
+            "give a larger --total-steps to train it further"
+        )
     if normalize and not point.statistics.is_file():
-        raise RunFolderError(f"{point.statistics}: missing; the run normalises observations and cannot resume "
-                             f"{point.model.name} without the statistics saved with it")
+        raise RunFolderError(
+            f"{point.statistics}: missing; the run normalises observations and cannot resume "
+            f"{point.model.name} without the statistics saved with it"
+        )
     return point
 
 
@@ -549,9 +599,10 @@ def _load_model(cls, path: Path, **kwargs):
         raise RunFolderError(f"{path}: missing")
     try:
         return cls.load(path, **kwargs)
-    except Exception as exc:  # noqa: BLE001 - SB3 raises many kinds for a bad file
-        raise RunFolderError(f"{path}: cannot be loaded as a {cls.__name__} model ({type(exc).__name__}: "
-                             f"{_one_line(exc)})") from None
+    except Exception as exc:
+        raise RunFolderError(
+            f"{path}: cannot be loaded as a {cls.__name__} model ({type(exc).__name__}: {_one_line(exc)})"
+        ) from None
 
 
 def _load_statistics(path: Path, venv):
@@ -562,9 +613,10 @@ def _load_statistics(path: Path, venv):
         raise RunFolderError(f"{path}: missing")
     try:
         return VecNormalize.load(str(path), venv)
-    except Exception as exc:  # noqa: BLE001 - unpickling raises many kinds for a bad file
-        raise RunFolderError(f"{path}: cannot be read as VecNormalize statistics for this env "
-                             f"({type(exc).__name__}: {_one_line(exc)})") from None
+    except Exception as exc:
+        raise RunFolderError(
+            f"{path}: cannot be read as VecNormalize statistics for this env ({type(exc).__name__}: {_one_line(exc)})"
+        ) from None
 
 
 def load_policy(run: str | Path, which: str | int = "best"):
@@ -595,12 +647,16 @@ def load_policy(run: str | Path, which: str | int = "best"):
         raise ConfigError(f"which must be 'best', 'final' or a checkpoint's step count, got {which!r}")
     model = _load_model(algorithm_class(config.algo), path, device="cpu")
     venv = _checked_vec_env(config, 0, n_envs=1, where=str(run / "config.toml"))
-    if model.observation_space.shape != venv.observation_space.shape or \
-            model.action_space.shape != venv.action_space.shape:
+    if (
+        model.observation_space.shape != venv.observation_space.shape
+        or model.action_space.shape != venv.action_space.shape
+    ):
         venv.close()
-        raise RunFolderError(f"{path}: the model takes observations {model.observation_space.shape} and gives actions "
-                             f"{model.action_space.shape}, but the env of {run / 'config.toml'} has "
-                             f"{venv.observation_space.shape} and {venv.action_space.shape}")
+        raise RunFolderError(
+            f"{path}: the model takes observations {model.observation_space.shape} and gives actions "
+            f"{model.action_space.shape}, but the env of {run / 'config.toml'} has "
+            f"{venv.observation_space.shape} and {venv.action_space.shape}"
+        )
     return model, _observation_normalizer(config, stats, venv), config
 
 
@@ -623,8 +679,10 @@ def _observation_normalizer(config: TrainConfig, stats: Path, venv=None):
     normalizer = None
     if bool(config.hyperparams.get("normalize", True)):
         if not stats.is_file():
-            raise RunFolderError(f"{stats}: missing; the run normalises observations (normalize = true) and its "
-                                 "models cannot be evaluated without the statistics saved with them")
+            raise RunFolderError(
+                f"{stats}: missing; the run normalises observations (normalize = true) and its "
+                "models cannot be evaluated without the statistics saved with them"
+            )
         normalizer = _load_statistics(stats, venv if venv is not None else make_vec_env(config, 0, n_envs=1))
         normalizer.training = False
         normalizer.norm_reward = False

@@ -25,18 +25,37 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 #: Coefficient names in the order used by every packed array in this package.
 COEFFICIENT_NAMES: tuple[str, ...] = (
-    "CHmux", "CHmu0mux", "CHmux2", "CHmuxmuz",
-    "CT0", "CTmu0", "CTmux", "CTmux2", "CTmuz",
-    "CRmux", "CRmu0mux", "CRmux2", "CRmuxmuz",
-    "CQ0", "CQmu0", "CQmux", "CQmuz", "CQmu02", "CQmux2", "CQmuz2",
-    "CQmu0mux", "CQmu0muz", "CQmuxmuz",
+    "CHmux",
+    "CHmu0mux",
+    "CHmux2",
+    "CHmuxmuz",
+    "CT0",
+    "CTmu0",
+    "CTmux",
+    "CTmux2",
+    "CTmuz",
+    "CRmux",
+    "CRmu0mux",
+    "CRmux2",
+    "CRmuxmuz",
+    "CQ0",
+    "CQmu0",
+    "CQmux",
+    "CQmuz",
+    "CQmu02",
+    "CQmux2",
+    "CQmuz2",
+    "CQmu0mux",
+    "CQmu0muz",
+    "CQmuxmuz",
 )
 
 
@@ -98,7 +117,9 @@ class RotorCoefficients:
         for name in COEFFICIENT_NAMES:
             value = getattr(self, name)
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)):
-                raise TypeError(f"rotor coefficient {name} must be a real number, got {value!r} ({type(value).__name__})")
+                raise TypeError(
+                    f"rotor coefficient {name} must be a real number, got {value!r} ({type(value).__name__})"
+                )
             if not math.isfinite(float(value)):
                 raise ValueError(f"rotor coefficient {name} must be finite, got {value!r}")
             object.__setattr__(self, name, float(value))
@@ -116,27 +137,23 @@ class RotorCoefficients:
         return {n: getattr(self, n) for n in COEFFICIENT_NAMES}
 
     @classmethod
-    def from_array(cls, values: np.ndarray) -> "RotorCoefficients":
+    def from_array(cls, values: np.ndarray) -> RotorCoefficients:
         values = np.asarray(values, dtype=np.float64)
         if values.shape != (len(COEFFICIENT_NAMES),):
-            raise ValueError(
-                f"coefficient array must have shape ({len(COEFFICIENT_NAMES)},), got {values.shape}"
-            )
+            raise ValueError(f"coefficient array must have shape ({len(COEFFICIENT_NAMES)},), got {values.shape}")
         return cls(**dict(zip(COEFFICIENT_NAMES, values.tolist())))
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, float]) -> "RotorCoefficients":
+    def from_dict(cls, values: Mapping[str, float]) -> RotorCoefficients:
         """From a name -> value mapping holding exactly the 23 names."""
         if not isinstance(values, Mapping):
             raise TypeError(f"rotor coefficients must be a mapping of name -> value, got {type(values).__name__}")
         unknown = sorted(set(values) - set(COEFFICIENT_NAMES))
         if unknown:
-            raise ValueError(
-                f"unknown rotor coefficient(s) {unknown}; valid names: {list(COEFFICIENT_NAMES)}"
-            )
+            raise ValueError(f"unknown rotor coefficient(s) {unknown}; valid names: {list(COEFFICIENT_NAMES)}")
         return cls(**dict(values))
 
-    def replace(self, **changes: float) -> "RotorCoefficients":
+    def replace(self, **changes: float) -> RotorCoefficients:
         return dataclasses.replace(self, **changes)
 
     @classmethod
@@ -150,7 +167,7 @@ class RotorCoefficients:
         C_nuz: float,
         cbar_d: float,
         a: float,
-    ) -> "RotorCoefficients":
+    ) -> RotorCoefficients:
         """Coefficients from blade geometry and inflow base parameters (Eq. 13).
 
         Derivation. Blade-element theory for a rigid, linearly twisted blade
@@ -170,8 +187,7 @@ class RotorCoefficients:
             cbar_d: mean profile drag coefficient at tau = sqrt(2)/2 [-].
             a: lift-curve slope [1/rad].
         """
-        args = dict(C_sigma=C_sigma, theta_0=theta_0, theta_tw=theta_tw, C_nux=C_nux, C_nuz=C_nuz,
-                    cbar_d=cbar_d, a=a)
+        args = dict(C_sigma=C_sigma, theta_0=theta_0, theta_tw=theta_tw, C_nux=C_nux, C_nuz=C_nuz, cbar_d=cbar_d, a=a)
         for name, value in args.items():
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.floating, np.integer)):
                 raise TypeError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -46,9 +46,7 @@ def regular_layout(
     if isinstance(first_spin, bool) or first_spin not in (-1, 1):
         raise ValueError(f"first_spin must be -1 or +1, got {first_spin!r}")
     theta = np.deg2rad(first_angle_deg) + 2 * np.pi * np.arange(num_rotors) / num_rotors
-    positions = np.stack(
-        [arm_length * np.cos(theta), arm_length * np.sin(theta), np.full(num_rotors, -height)], axis=1
-    )
+    positions = np.stack([arm_length * np.cos(theta), arm_length * np.sin(theta), np.full(num_rotors, -height)], axis=1)
     sigma = first_spin * (-1.0) ** np.arange(num_rotors)
     return positions, sigma
 
@@ -261,6 +259,4 @@ def get_vehicle(name: str | os.PathLike | VehicleSpec = DEFAULT_VEHICLE) -> Vehi
         return VehicleSpec.from_toml(name)
     close = difflib.get_close_matches(name, list_vehicles(), n=1)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
-    raise ValueError(
-        f"unknown vehicle {name!r}{hint}; valid presets: {list_vehicles()} (or a path to a .toml file)"
-    )
+    raise ValueError(f"unknown vehicle {name!r}{hint}; valid presets: {list_vehicles()} (or a path to a .toml file)")

@@ -30,9 +30,10 @@ import dataclasses
 import math
 import sys
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -132,8 +133,14 @@ class VehicleSpec:
             raise TypeError(
                 f"coefficients must be a RotorCoefficients (all 23 of Eq. 13), got {type(self.coefficients).__name__}"
             )
-        for name, unit in (("air_density", "kg/m^3"), ("gravity", "m/s^2"), ("k_v", "V s/rad"),
-                           ("k_t", "N m/A"), ("R_m", "ohm"), ("spin_inertia", "kg m^2")):
+        for name, unit in (
+            ("air_density", "kg/m^3"),
+            ("gravity", "m/s^2"),
+            ("k_v", "V s/rad"),
+            ("k_t", "N m/A"),
+            ("R_m", "ohm"),
+            ("spin_inertia", "kg m^2"),
+        ):
             s(self, name, V.real(name, getattr(self, name), unit, positive=True))
         s(self, "voltage_min", V.real("voltage_min", self.voltage_min, "V", nonneg=True))
         s(self, "voltage_max", V.real("voltage_max", self.voltage_max, "V", positive=True))
@@ -204,8 +211,16 @@ class VehicleSpec:
         model (Eq. 17) against the rotor torque at rest (Eq. 15f with nu0)."""
         c = self.coefficients
         return V.steady_rotor_speed(
-            self.voltage_max, k_v=self.k_v, k_t=self.k_t, R_m=self.R_m, rho=self.air_density,
-            R=self.rotor_radius, nu0=self.nu0, CQ0=c.CQ0, CQmu0=c.CQmu0, CQmu02=c.CQmu02,
+            self.voltage_max,
+            k_v=self.k_v,
+            k_t=self.k_t,
+            R_m=self.R_m,
+            rho=self.air_density,
+            R=self.rotor_radius,
+            nu0=self.nu0,
+            CQ0=c.CQ0,
+            CQmu0=c.CQmu0,
+            CQmu02=c.CQmu02,
         )
 
     @property
@@ -223,7 +238,7 @@ class VehicleSpec:
         return self.max_thrust / self.weight
 
     # -- copying, comparison, serialisation ----------------------------------
-    def replace(self, **changes: Any) -> "VehicleSpec":
+    def replace(self, **changes: Any) -> VehicleSpec:
         """A new, validated spec with some fields changed."""
         return dataclasses.replace(self, **changes)
 
@@ -258,7 +273,7 @@ class VehicleSpec:
         }
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "VehicleSpec":
+    def from_dict(cls, data: Mapping[str, Any]) -> VehicleSpec:
         """Build a spec from the nested layout of `to_dict`. Unknown and missing keys
         are errors (optional: blade_count, air_density, gravity, [airframe], name,
         description); so is any of the 23 rotor coefficients missing."""
@@ -322,7 +337,7 @@ class VehicleSpec:
         return path
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> "VehicleSpec":
+    def from_toml(cls, path: str | Path) -> VehicleSpec:
         """Read a spec written by `to_toml` (or by hand in the same layout; UTF-8).
 
         Every error names the file: not found, not UTF-8, not TOML, or (prefixed
@@ -381,10 +396,10 @@ class RotorRig(VehicleSpec):
         pass
 
     @classmethod
-    def from_spec(cls, spec: VehicleSpec, **changes: Any) -> "RotorRig":
+    def from_spec(cls, spec: VehicleSpec, **changes: Any) -> RotorRig:
         """A rig with ``spec``'s fields, some changed (e.g. ``spin_directions``)."""
         values = {f.name: getattr(spec, f.name) for f in dataclasses.fields(VehicleSpec)}
         return cls(**{**values, **changes})
 
 
-__all__ = ["VehicleSpec", "RotorRig", "COEFFICIENT_NAMES", "STANDARD_GRAVITY", "SEA_LEVEL_AIR_DENSITY"]
+__all__ = ["COEFFICIENT_NAMES", "SEA_LEVEL_AIR_DENSITY", "STANDARD_GRAVITY", "RotorRig", "VehicleSpec"]

@@ -142,9 +142,7 @@ def check_rotor_arrays(positions: np.ndarray, sigma: np.ndarray) -> None:
     if sigma.shape[0] != n:
         raise ValueError(f"spin_directions has {sigma.shape[0]} entries but rotor_positions has {n} rotors")
     if not np.all(np.isin(sigma, (-1.0, 1.0))):
-        raise ValueError(
-            f"spin_directions must each be -1 or +1 (+1: clockwise seen from above), got {sigma.tolist()}"
-        )
+        raise ValueError(f"spin_directions must each be -1 or +1 (+1: clockwise seen from above), got {sigma.tolist()}")
 
 
 def check_layout(positions: np.ndarray, sigma: np.ndarray) -> None:
@@ -167,8 +165,7 @@ def check_layout(positions: np.ndarray, sigma: np.ndarray) -> None:
     if d.min() <= POSITION_TOL:
         i, j = sorted(np.unravel_index(np.argmin(d), d.shape))
         raise ValueError(
-            f"rotor_positions must be distinct: rotors {i} and {j} share the hub position "
-            f"{positions[i].tolist()} m"
+            f"rotor_positions must be distinct: rotors {i} and {j} share the hub position {positions[i].tolist()} m"
         )
     arm = np.hypot(positions[:, 0], positions[:, 1])
     if arm.max() <= POSITION_TOL:
@@ -190,8 +187,17 @@ def check_layout(positions: np.ndarray, sigma: np.ndarray) -> None:
 
 
 def steady_rotor_speed(
-    voltage: float, *, k_v: float, k_t: float, R_m: float, rho: float, R: float, nu0: float,
-    CQ0: float, CQmu0: float, CQmu02: float,
+    voltage: float,
+    *,
+    k_v: float,
+    k_t: float,
+    R_m: float,
+    rho: float,
+    R: float,
+    nu0: float,
+    CQ0: float,
+    CQmu0: float,
+    CQmu02: float,
 ) -> float:
     """Rotor speed [rad/s] at which a motor held at ``voltage`` balances the rotor's
     aerodynamic torque at zero airspeed (hover inflow nu0, no climb, no rates).

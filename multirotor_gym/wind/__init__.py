@@ -70,8 +70,9 @@ def wind_from_severity(severity: float) -> WindModel:
     s = check_real("severity", severity, low=0.0, high=1.0)
     mean = (MAX_MEAN_WIND * s, 0.0, 0.0)
     turbulence = DrydenTurbulence(severity=MAX_W20 * s, mean_wind=mean)
-    gust = OneCosineGust(amplitude=(MAX_GUST * s, 0.0, 0.0), length=GUST_LENGTH, start_time=GUST_WINDOW,
-                         randomize=True, mean_wind=mean)
+    gust = OneCosineGust(
+        amplitude=(MAX_GUST * s, 0.0, 0.0), length=GUST_LENGTH, start_time=GUST_WINDOW, randomize=True, mean_wind=mean
+    )
     return RandomHeading(turbulence + gust)
 
 
@@ -88,8 +89,9 @@ def make_wind(arg: WindModel | str | float | None) -> WindModel:
         return NoWind()
     if isinstance(arg, WindModel):
         return arg
-    valid = "None, 'none', " + ", ".join(repr(k) for k in SEVERITY_LEVELS) + \
-        ", a wind speed >= 0 in m/s, or a WindModel"
+    valid = (
+        "None, 'none', " + ", ".join(repr(k) for k in SEVERITY_LEVELS) + ", a wind speed >= 0 in m/s, or a WindModel"
+    )
     if isinstance(arg, str):
         key = arg.strip().lower()
         if key == "none":
@@ -98,8 +100,9 @@ def make_wind(arg: WindModel | str | float | None) -> WindModel:
             return wind_from_severity(SEVERITY_LEVELS[key])
         raise ValueError(f"unknown wind {arg!r}; valid: {valid}")
     if isinstance(arg, numbers.Real) and not isinstance(arg, bool):
-        return ConstantWind(speed=check_real("wind speed", arg, low=0.0, high=MAX_WIND_SPEED, unit="m/s"),
-                            random_direction=True)
+        return ConstantWind(
+            speed=check_real("wind speed", arg, low=0.0, high=MAX_WIND_SPEED, unit="m/s"), random_direction=True
+        )
     raise TypeError(f"wind must be {valid}; got {type(arg).__name__}")
 
 

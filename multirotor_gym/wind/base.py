@@ -45,8 +45,15 @@ class WindNotResetError(RuntimeError, ValueError):
 # --------------------------------------------------------------------------- checks
 
 
-def check_real(name: str, value: object, *, low: float | None = None, high: float | None = None,
-               low_open: bool = False, unit: str = "") -> float:
+def check_real(
+    name: str,
+    value: object,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    unit: str = "",
+) -> float:
     """A finite real scalar in [low, high] (or (low, high] with ``low_open``)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name} must be a real number{_unit(unit)}, got {type(value).__name__}")
@@ -75,8 +82,10 @@ def check_vector3(name: str, value: ArrayLike, unit: str = "m/s", max_norm: floa
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     if max_norm is not None and float(np.linalg.norm(arr)) > max_norm:
-        raise ValueError(f"{name} must have a magnitude in [0, {max_norm:g}] [{unit}], got {arr.tolist()} "
-                         f"(magnitude {float(np.linalg.norm(arr)):.4g})")
+        raise ValueError(
+            f"{name} must have a magnitude in [0, {max_norm:g}] [{unit}], got {arr.tolist()} "
+            f"(magnitude {float(np.linalg.norm(arr)):.4g})"
+        )
     return arr
 
 
@@ -84,8 +93,10 @@ def check_rng(rng: object) -> np.random.Generator:
     """A `numpy.random.Generator`, or per-env streams (`is_env_streams`)."""
     if isinstance(rng, np.random.Generator) or is_env_streams(rng):
         return rng  # type: ignore[return-value]
-    raise TypeError(f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)) or per-env "
-                    f"streams such as multirotor_gym.envs.rng.BatchRandom, got {type(rng).__name__}")
+    raise TypeError(
+        f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)) or per-env "
+        f"streams such as multirotor_gym.envs.rng.BatchRandom, got {type(rng).__name__}"
+    )
 
 
 def is_env_streams(rng: object) -> bool:
@@ -93,8 +104,11 @@ def is_env_streams(rng: object) -> bool:
     row k drawn from env k's own generator (`multirotor_gym.envs.rng.BatchRandom`).
     Models then draw their step noise from them directly, so that every env's wind
     depends only on that env's seed (a vector env reproduces the single env)."""
-    return (not isinstance(rng, np.random.Generator) and callable(getattr(rng, "standard_normal", None))
-            and callable(getattr(rng, "uniform", None)))
+    return (
+        not isinstance(rng, np.random.Generator)
+        and callable(getattr(rng, "standard_normal", None))
+        and callable(getattr(rng, "uniform", None))
+    )
 
 
 def check_num_envs(num_envs: object) -> int:
@@ -130,8 +144,9 @@ def child_rng(rng: np.random.Generator) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64(seed))
 
 
-def airspeed(velocity: FloatArray, mean_wind: FloatArray, min_airspeed: float,
-             scratch: FloatArray | None = None) -> FloatArray:
+def airspeed(
+    velocity: FloatArray, mean_wind: FloatArray, min_airspeed: float, scratch: FloatArray | None = None
+) -> FloatArray:
     """max(|mean_wind - velocity|, min_airspeed) per row of velocity (B, 3) -> (B,) (a new array).
 
     ``scratch`` (B, 3), if given, is overwritten instead of allocating one.

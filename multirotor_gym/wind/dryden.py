@@ -110,12 +110,15 @@ def dryden_w20(severity: str | float) -> float:
     if isinstance(severity, str):
         key = severity.strip().lower()
         if key not in DRYDEN_W20:
-            raise ValueError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, "
-                             f"got {severity!r}")
+            raise ValueError(
+                f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, got {severity!r}"
+            )
         return DRYDEN_W20[key]
     if isinstance(severity, bool) or not isinstance(severity, numbers.Real):
-        raise TypeError(f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, "
-                        f"got {type(severity).__name__}")
+        raise TypeError(
+            f"severity must be one of {sorted(DRYDEN_W20)} or W20 in [0, {MAX_WIND_SPEED:g}] m/s, "
+            f"got {type(severity).__name__}"
+        )
     return check_real("severity (W20)", severity, low=0.0, high=MAX_WIND_SPEED, unit="m/s")
 
 
@@ -159,13 +162,24 @@ class _Workspace:
     def __init__(self, n: int) -> None:
         self.h, self.log_d, self.sigma_u, self.u, self.v, self.tmp = np.empty((6, n))
         self.sq = np.empty((n, 3))
-        (self.theta, self.x, self.e, self.g1, self.phi, self.g2, self.g3, self.s3,
-         self.l11, self.l21, self.l22, self.cx) = np.empty((12, 2, n))
+        (
+            self.theta,
+            self.x,
+            self.e,
+            self.g1,
+            self.phi,
+            self.g2,
+            self.g3,
+            self.s3,
+            self.l11,
+            self.l21,
+            self.l22,
+            self.cx,
+        ) = np.empty((12, 2, n))
         self.noise = np.empty((5, n))
 
 
-def _gamma23(x: FloatArray, e: FloatArray, g1: FloatArray, g2: FloatArray, g3: FloatArray,
-             scratch: FloatArray) -> None:
+def _gamma23(x: FloatArray, e: FloatArray, g1: FloatArray, g2: FloatArray, g3: FloatArray, scratch: FloatArray) -> None:
     """g2, g3 <- G(2, x), G(3, x), given e = exp(-x) and g1 = G(1, x) = 1 - exp(-x) (all same shape).
 
     Accurate to a few ulp (relative) for any x > 0: power series below
@@ -287,13 +301,16 @@ class DrydenTurbulence(WindModel):
     See the module docstring for the formulas and the exact discretisation.
     """
 
-    def __init__(self, severity: str | float = "light", mean_wind: ArrayLike | None = None,
-                 min_airspeed: float = 1.0) -> None:
+    def __init__(
+        self, severity: str | float = "light", mean_wind: ArrayLike | None = None, min_airspeed: float = 1.0
+    ) -> None:
         self.w20: float = dryden_w20(severity)
-        self.mean_wind: FloatArray = (np.zeros(3) if mean_wind is None
-                                      else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED))
-        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True,
-                                              high=MAX_WIND_SPEED, unit="m/s")
+        self.mean_wind: FloatArray = (
+            np.zeros(3) if mean_wind is None else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED)
+        )
+        self.min_airspeed: float = check_real(
+            "min_airspeed", min_airspeed, low=0.0, low_open=True, high=MAX_WIND_SPEED, unit="m/s"
+        )
         horiz = float(np.hypot(self.mean_wind[0], self.mean_wind[1]))
         if horiz > 1e-9:
             self._cos_chi, self._sin_chi = self.mean_wind[0] / horiz, self.mean_wind[1] / horiz
@@ -385,5 +402,7 @@ class DrydenTurbulence(WindModel):
         return out
 
     def __repr__(self) -> str:
-        return (f"DrydenTurbulence(severity={self.w20:.4g}, mean_wind={self.mean_wind.tolist()}, "
-                f"min_airspeed={self.min_airspeed:g})")
+        return (
+            f"DrydenTurbulence(severity={self.w20:.4g}, mean_wind={self.mean_wind.tolist()}, "
+            f"min_airspeed={self.min_airspeed:g})"
+        )

@@ -26,7 +26,6 @@ from numpy.typing import ArrayLike, NDArray
 from multirotor_gym.wind.base import MAX_WIND_SPEED, FloatArray, WindModel, airspeed, check_real, check_vector3
 from multirotor_gym.wind.heading import random_headings, rotate_horizontal
 
-
 #: Longest gust build-up [m] and latest start [s] accepted.
 MAX_GUST_LENGTH = 10000.0
 MAX_START_TIME = 86400.0
@@ -72,10 +71,12 @@ class OneCosineGust(WindModel):
         if not isinstance(randomize, (bool, np.bool_)):
             raise TypeError(f"randomize must be a bool, got {type(randomize).__name__}")
         self.randomize = bool(randomize)
-        self.mean_wind: FloatArray = (np.zeros(3) if mean_wind is None
-                                      else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED))
-        self.min_airspeed: float = check_real("min_airspeed", min_airspeed, low=0.0, low_open=True,
-                                              high=MAX_WIND_SPEED, unit="m/s")
+        self.mean_wind: FloatArray = (
+            np.zeros(3) if mean_wind is None else check_vector3("mean_wind", mean_wind, max_norm=MAX_WIND_SPEED)
+        )
+        self.min_airspeed: float = check_real(
+            "min_airspeed", min_airspeed, low=0.0, low_open=True, high=MAX_WIND_SPEED, unit="m/s"
+        )
         self._t: FloatArray = np.empty(0)
         self._x: FloatArray = np.empty(0)
         self._t0: FloatArray = np.empty(0)
@@ -148,5 +149,7 @@ class OneCosineGust(WindModel):
         extra = ", randomize=True" if self.randomize else ""
         if np.any(self.mean_wind):
             extra += f", mean_wind={self.mean_wind.tolist()}"
-        return (f"OneCosineGust(amplitude={self.amplitude.tolist()}, length={self.length:g}, "
-                f"start_time={self.start_time:g}{extra})")
+        return (
+            f"OneCosineGust(amplitude={self.amplitude.tolist()}, length={self.length:g}, "
+            f"start_time={self.start_time:g}{extra})"
+        )
