@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from multirotor_gym.physics import params as P
+from multirotor_gym.physics.params import PARAMETERS, hover_inflow
 
 
 @dataclass(frozen=True)
@@ -72,22 +72,28 @@ class Randomization:
         def factor(frac: float, size: int | None = None):
             return rng.uniform(1.0 - frac, 1.0 + frac, size)
 
-        out[P.MASS] *= factor(self.mass)
-        inertia = out[P.INERTIA : P.INERTIA + 9].reshape(3, 3)
+        layout = PARAMETERS.sized(N=(len(out) - PARAMETERS.start("rotor_x")) // 4)
+        mass, inertia_, inv_inertia = layout.slice("mass"), layout.slice("inertia"), layout.slice("inv_inertia")
+        out[mass] *= factor(self.mass)
+        inertia = out[inertia_].reshape(3, 3)
         scale = np.sqrt(factor(self.inertia, 3))
         inertia = inertia * np.outer(scale, scale)  # stays symmetric positive definite
-        out[P.INERTIA : P.INERTIA + 9] = inertia.ravel()
-        out[P.INV_INERTIA : P.INV_INERTIA + 9] = np.linalg.inv(inertia).ravel()
-        out[P.COEF : P.ROTORS] *= factor(self.coefficients, P.ROTORS - P.COEF)
+        out[inertia_] = inertia.ravel()
+        out[inv_inertia] = np.linalg.inv(inertia).ravel()
+        out[layout.slice("coefficients")] *= factor(self.coefficients, layout.field("coefficients").size)
         kv = factor(self.motor)
-        out[P.KV] *= kv
-        out[P.KT] *= kv  # k_t = k_v in SI
-        out[P.RM] *= factor(self.motor)
-        out[P.JZ] *= factor(self.motor)
-        out[P.VMAX] = max(out[P.VMAX] * factor(self.battery), out[P.VMIN] + 1e-3)
-        n = (len(out) - P.ROTORS) // 4
-        disk_area = n * math.pi * out[P.RADIUS] ** 2
-        out[P.NU0] = math.sqrt(out[P.MASS] * out[P.GRAVITY] / (2 * out[P.RHO] * disk_area))  # Eq. 9
+        out[layout.slice("k_v")] *= kv
+        out[layout.slice("k_t")] *= kv  # k_t = k_v in SI
+        out[layout.slice("R_m")] *= factor(self.motor)
+        out[layout.slice("spin_inertia")] *= factor(self.motor)
+        vmin, vmax = layout.start("voltage_min"), layout.start("voltage_max")
+        out[vmax] = max(out[vmax] * factor(self.battery), out[vmin] + 1e-3)
+        n = layout.field("rotor_x").size
+        out[layout.start("nu0")] = hover_inflow(
+            out[layout.start("mass")] * out[layout.start("gravity")],
+            out[layout.start("air_density")],
+            n * math.pi * out[layout.start("rotor_radius")] ** 2,
+        )
         return out
 
 

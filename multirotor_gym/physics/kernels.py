@@ -45,6 +45,7 @@ from multirotor_gym.physics.params import (
     ROTORS,
     VMAX,
     VMIN,
+    refresh_stale_kernels,
 )
 
 # Fast-math without the no-NaN/no-inf assumptions: a diverging state must still
@@ -64,6 +65,32 @@ CQmu02, CQmux2, CQmuz2 = _CI["CQmu02"], _CI["CQmux2"], _CI["CQmuz2"]
 CQmu0mux, CQmu0muz, CQmuxmuz = _CI["CQmu0mux"], _CI["CQmu0muz"], _CI["CQmuxmuz"]
 
 N_BODY = 13  # state entries before the rotor speeds
+
+_OFFSETS = (
+    MASS,
+    GRAVITY,
+    RHO,
+    RADIUS,
+    NU0,
+    KV,
+    KT,
+    RM,
+    JZ,
+    VMIN,
+    VMAX,
+    INERTIA,
+    INV_INERTIA,
+    DRAG_AREA,
+    RATE_DAMPING,
+    ROTORS,
+    *_CI.values(),
+)
+
+
+@nb.njit(cache=True)
+def compiled_offsets():
+    """The parameter-row offsets this module's kernels were compiled with."""
+    return _OFFSETS
 
 
 @nb.njit(**_JIT)
@@ -315,3 +342,6 @@ def wrench_batch(prm, vair, omega, omega_r, omega_dot, out, torque):
         out[bi, 3] = mx + gx + al
         out[bi, 4] = my + gy + am
         out[bi, 5] = mz + gz + an
+
+
+refresh_stale_kernels(globals(), compiled_offsets, _OFFSETS)

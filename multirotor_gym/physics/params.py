@@ -12,51 +12,127 @@ from __future__ import annotations
 
 import numpy as np
 
+from multirotor_gym.layout import Field, Layout
 from multirotor_gym.physics.models import airframe_active, coefficient_mask
 from multirotor_gym.vehicles.coefficients import COEFFICIENT_NAMES
 from multirotor_gym.vehicles.spec import VehicleSpec
 
-MASS, GRAVITY, RHO, RADIUS, NU0, KV, KT, RM, JZ, VMIN, VMAX = range(11)
-INERTIA = 11  # 9 entries, row-major
-INV_INERTIA = 20  # 9 entries, row-major
-DRAG_AREA = 29  # 3 entries
-RATE_DAMPING = 32  # 3 entries
-COEF = 35  # 23 entries, COEFFICIENT_NAMES order
-ROTORS = COEF + len(COEFFICIENT_NAMES)  # x(N), y(N), z(N), sigma(N)
+#: The parameter row, declared once: the kernels' offsets below, `pack_params` and
+#: the documentation are derived from it. ``N`` is the rotor count.
+PARAMETERS = Layout(
+    [
+        Field("mass", 1, "kg", "vehicle mass m"),
+        Field("gravity", 1, "m/s^2", "g"),
+        Field("air_density", 1, "kg/m^3", "rho"),
+        Field("rotor_radius", 1, "m", "R"),
+        Field("nu0", 1, "m/s", "hover induced inflow, Eq. 9 (recomputed when mass or density are randomized)"),
+        Field("k_v", 1, "V s/rad", "motor back-EMF constant (Eq. 17)"),
+        Field("k_t", 1, "N m/A", "motor torque constant (Eq. 17; equals k_v in SI)"),
+        Field("R_m", 1, "ohm", "motor winding resistance (Eq. 17)"),
+        Field("spin_inertia", 1, "kg m^2", "J_z of one rotor and motor about its spin axis"),
+        Field("voltage_min", 1, "V", "lowest commanded motor voltage"),
+        Field("voltage_max", 1, "V", "highest commanded motor voltage (battery)"),
+        Field("inertia", 9, "kg m^2", "airframe inertia tensor I, row-major (body FRD)"),
+        Field("inv_inertia", 9, "1/(kg m^2)", "I^-1, row-major"),
+        Field("drag_area", 3, "m^2", "airframe drag areas (x, y, z body); zero under Models 2 and 3"),
+        Field("rate_damping", 3, "N m s", "airframe rate damping (p, q, r); zero under Models 2 and 3"),
+        Field(
+            "coefficients",
+            len(COEFFICIENT_NAMES),
+            "-",
+            "rotor coefficients in COEFFICIENT_NAMES order, masked by the model (Models 2 and 3 zero some)",
+        ),
+        Field("rotor_x", "N", "m", "hub positions x_i (body FRD, from the CG)"),
+        Field("rotor_y", "N", "m", "hub positions y_i"),
+        Field("rotor_z", "N", "m", "hub positions z_i"),
+        Field("spin", "N", "-", "spin direction sigma_i (+1 or -1, errata note)"),
+    ]
+)
+
+# Offsets as plain module constants: the compiled kernels read them (numba freezes
+# globals at compile time; kernels.py refreshes its on-disk cache when they change).
+MASS, GRAVITY, RHO, RADIUS, NU0, KV, KT, RM, JZ, VMIN, VMAX = (
+    PARAMETERS.start(name)
+    for name in (
+        "mass",
+        "gravity",
+        "air_density",
+        "rotor_radius",
+        "nu0",
+        "k_v",
+        "k_t",
+        "R_m",
+        "spin_inertia",
+        "voltage_min",
+        "voltage_max",
+    )
+)
+INERTIA = PARAMETERS.start("inertia")  # 9 entries, row-major
+INV_INERTIA = PARAMETERS.start("inv_inertia")
+DRAG_AREA = PARAMETERS.start("drag_area")
+RATE_DAMPING = PARAMETERS.start("rate_damping")
+COEF = PARAMETERS.start("coefficients")
+ROTORS = PARAMETERS.start("rotor_x")  # then y(N), z(N), sigma(N), each N entries long
 
 #: Index of each coefficient inside a parameter row.
 COEF_INDEX: dict[str, int] = {name: COEF + i for i, name in enumerate(COEFFICIENT_NAMES)}
 
 
+def hover_inflow(weight, air_density, disk_area):
+    """Hover induced inflow nu0 = sqrt(W / (2 rho A)) [m/s] (Eq. 9), W = m g the
+    weight [N] and A the total disk area [m^2]; works on arrays."""
+    return np.sqrt(weight / (2.0 * air_density * disk_area))
+
+
+def refresh_stale_kernels(namespace: dict, compiled_offsets, offsets: tuple) -> bool:
+    """Drop a module's on-disk numba cache if it was compiled with other offsets.
+
+    numba keys its cache by a kernel's own source file, not by the globals the kernel
+    reads; the offsets above are such globals, so after a change to `PARAMETERS` the
+    cached kernels of an unchanged module would index the old layout. Each kernel
+    module has a cached ``compiled_offsets()`` returning the offsets it was compiled
+    with; when they differ from ``offsets``, every numba function of ``namespace`` is
+    recompiled on its next call (``Dispatcher.recompile`` flushes its cache). Returns
+    whether it did."""
+    if tuple(compiled_offsets()) == tuple(offsets):
+        return False
+    for value in list(namespace.values()):
+        if hasattr(value, "recompile") and hasattr(value, "py_func"):
+            value.recompile()
+    return True
+
+
 def param_size(num_rotors: int) -> int:
-    return ROTORS + 4 * num_rotors
+    return PARAMETERS.sized(N=num_rotors).size
 
 
 def pack_params(spec: VehicleSpec, model: str = "model1") -> np.ndarray:
     """Parameter row (1-D float64) of ``spec`` under ``model``."""
-    n = spec.num_rotors
-    row = np.zeros(param_size(n))
-    row[MASS] = spec.mass
-    row[GRAVITY] = spec.gravity
-    row[RHO] = spec.air_density
-    row[RADIUS] = spec.rotor_radius
-    row[NU0] = spec.nu0
-    row[KV] = spec.k_v
-    row[KT] = spec.k_t
-    row[RM] = spec.R_m
-    row[JZ] = spec.spin_inertia
-    row[VMIN] = spec.voltage_min
-    row[VMAX] = spec.voltage_max
-    row[INERTIA : INERTIA + 9] = spec.inertia.ravel()
-    row[INV_INERTIA : INV_INERTIA + 9] = np.linalg.inv(spec.inertia).ravel()
-    if airframe_active(model):
-        row[DRAG_AREA : DRAG_AREA + 3] = spec.drag_area
-        row[RATE_DAMPING : RATE_DAMPING + 3] = spec.rate_damping
-    row[COEF:ROTORS] = spec.coefficients.to_array() * coefficient_mask(model)
-    row[ROTORS : ROTORS + n] = spec.rotor_positions[:, 0]
-    row[ROTORS + n : ROTORS + 2 * n] = spec.rotor_positions[:, 1]
-    row[ROTORS + 2 * n : ROTORS + 3 * n] = spec.rotor_positions[:, 2]
-    row[ROTORS + 3 * n : ROTORS + 4 * n] = spec.spin_directions
+    layout = PARAMETERS.sized(N=spec.num_rotors)
+    masked = airframe_active(model)
+    values = {
+        "mass": spec.mass,
+        "gravity": spec.gravity,
+        "air_density": spec.air_density,
+        "rotor_radius": spec.rotor_radius,
+        "nu0": spec.nu0,
+        "k_v": spec.k_v,
+        "k_t": spec.k_t,
+        "R_m": spec.R_m,
+        "spin_inertia": spec.spin_inertia,
+        "voltage_min": spec.voltage_min,
+        "voltage_max": spec.voltage_max,
+        "inertia": spec.inertia.ravel(),
+        "inv_inertia": np.linalg.inv(spec.inertia).ravel(),
+        "drag_area": spec.drag_area if masked else 0.0,
+        "rate_damping": spec.rate_damping if masked else 0.0,
+        "coefficients": spec.coefficients.to_array() * coefficient_mask(model),
+        "rotor_x": spec.rotor_positions[:, 0],
+        "rotor_y": spec.rotor_positions[:, 1],
+        "rotor_z": spec.rotor_positions[:, 2],
+        "spin": spec.spin_directions,
+    }
+    row = layout.fill(values)
     return row
 
 
