@@ -107,15 +107,20 @@ class Layout:
         return out
 
     def markdown(self, columns: tuple[str, ...] = ("field", "size", "unit", "meaning")) -> str:
-        """A Markdown table of the fields (offsets included when they are known)."""
-        header = (["offset"] if self.size is not None else []) + list(columns)
-        rows = []
-        for f in self.fields:
-            cells = {"field": f"`{f.name}`", "size": str(f.size), "unit": f.unit, "meaning": f.meaning}
-            row = [cells[c] for c in columns]
-            if self.size is not None:
-                row.insert(0, str(self._start[f.name]))
-            rows.append(row)
+        """A Markdown table of the fields, with each one's offset (an expression such
+        as ``35 + 2N`` after symbolic sizes)."""
+        header = ["offset", *columns]
         lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        number, symbols = 0, {}  # the offset so far: number + sum of count * symbol
+        for f in self.fields:
+            terms = [str(number)] if number or not symbols else []
+            terms += [f"{c if c > 1 else ''}{sym}" for sym, c in symbols.items()]
+            cells = {"field": f"`{f.name}`", "size": str(f.size), "unit": f.unit, "meaning": f.meaning}
+            row = [" + ".join(terms), *(cells[c].replace("|", "\\|") for c in columns)]
+            lines.append("| " + " | ".join(row) + " |")
+            if isinstance(f.size, int):
+                number += f.size
+            else:
+                symbol = f.size.lstrip("0123456789")
+                symbols[symbol] = symbols.get(symbol, 0) + int(f.size[: len(f.size) - len(symbol)] or 1)
         return "\n".join(lines)

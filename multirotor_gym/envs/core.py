@@ -7,22 +7,10 @@ on a `BatchedSimulation`: action mapping, observation assembly, reward,
 termination and info. The single env is an `EpisodeBatch` with B = 1, which is
 why single and vector envs give identical trajectories for identical seeds.
 
-Observation (float32), in this order:
-
-====================  ======  ==================================================
-block                 size    meaning
-====================  ======  ==================================================
-position error        3       target - position, world NED [m], clipped to +-2 bound
-velocity              3       CG velocity, world NED [m/s], clipped to +-40
-attitude              9       rotation matrix body -> world, rows r1, r2, r3
-body rates            3       p, q, r [rad/s], clipped to +-50
-rotor speeds          N       Omega_i / Omega_hover - 1 (0 at hover), in [-1, 4]
-previous action       N       last action in [-1, 1]
-task block            k       see each task (waypoints, reference preview, ...)
-error integral        3       leaky integral of the position error [m s]; with
-                              ``error_integral`` only
-heading error         2       sin, cos of (yaw - yaw_ref); heading frame only
-====================  ======  ==================================================
+Observation (float32): the blocks declared in `multirotor_gym.envs.layout`
+(position error, velocity, attitude, body rates, rotor speeds, previous action,
+the task's own blocks, then the error integral and the heading error where their
+options are on); `EpisodeBatch.observation_layout` is an env's own, with offsets.
 
 ``error_integral=tau`` (ours; seconds, off by default or with 0) appends the position
 error's leaky integral I, updated after every control step of length dt with the
@@ -56,7 +44,9 @@ from typing import Any
 import numba as nb
 import numpy as np
 
+from multirotor_gym.envs.layout import DEFAULT_REWARD_WEIGHTS, KERNEL_TERMS, observation_layout
 from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
+from multirotor_gym.layout import Field, Layout
 from multirotor_gym.physics.state import N_BODY
 
 MAX_RATE = 50.0  # rad/s: beyond this the episode is called diverged
@@ -65,40 +55,33 @@ VELOCITY_BOUND = 40.0
 TERMINATION_REASONS = ("", "ground_contact", "out_of_bounds", "diverged")
 _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 
-#: Default reward weights (per control step); tasks override and users pass `reward_weights=`.
-#: Bonuses are bounded in [0, 1] and the penalties are capped so that a step
-#: survived is always worth more than nothing: a policy must never prefer to crash.
-DEFAULT_REWARD_WEIGHTS = {
-    "alive": 1.0,  # bonus per step survived
-    "position": 1.0,  # bonus * exp(-|e| / 1 m), e the position error
-    "precision": 1.0,  # bonus * exp(-|e| / 0.1 m)
-    "velocity": 0.05,  # * min(|v - v_ref|, 5 m/s)
-    "attitude": 0.1,  # * (1 - cos tilt)
-    "heading": 0.1,  # * (1 - cos(yaw - yaw_ref))
-    "rate": 0.1,  # * min(|omega|, 5 rad/s)
-    "rate_precision": 0.0,  # bonus * exp(-|omega| / 0.1 rad/s)
-    "smoothness": 0.1,  # * mean (a - a_prev)^2
-    "energy": 0.01,  # * min(P / P_hover, 5), P the electrical power of the motor model
-    "crash": 10.0,  # once, on termination
-    "success": 1.0,  # bonus per step while the task's own success condition holds (Task.success)
-}
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
 OBSERVATION_FRAMES = ("world", "heading")
-COMMON_TERMS = (
-    "position",
-    "precision",
-    "velocity",
-    "attitude",
-    "heading",
-    "rate",
-    "smoothness",
-    "energy",
-    "rate_precision",
-)
-#: Reward components the step kernel computes, in its column order.
-STEP_TERMS = COMMON_TERMS + ("alive", "crash")
+#: Reward components the step kernel computes (its columns: `REWARD_TERMS` offsets).
+STEP_TERMS = KERNEL_TERMS
 _STEP_KEYS = tuple(f"reward_{name}" for name in STEP_TERMS)
+# Column of each term the kernel computes, in the kernel's own order (passed at run
+# time: numba would freeze module constants into its disk cache).
+_KERNEL_COLUMNS = np.array(
+    [
+        STEP_TERMS.index(name)
+        for name in (
+            "position",
+            "precision",
+            "velocity",
+            "attitude",
+            "heading",
+            "rate",
+            "smoothness",
+            "energy",
+            "rate_precision",
+            "alive",
+            "crash",
+        )
+    ],
+    dtype=np.int64,
+)
 RATE_PRECISION_SCALE = 0.1  # rad/s
 #: Success rules that command a heading hold it within this [rad] (5 deg).
 HEADING_TOLERANCE = math.radians(5.0)
@@ -120,12 +103,14 @@ def _common_terms(
     bound,
     ceiling,
     weights,
+    col,
     terms,
     norms,
     reason,
     reward,
 ):
-    """Per env: the weighted reward components of STEP_TERMS (+weight * bonus for
+    """Per env: the weighted reward components of STEP_TERMS, the term computed in
+    slot i in column ``col[i]`` (slots in the order of `_KERNEL_COLUMNS`) (+weight * bonus for
     "position" and "precision", on |err| + offset, "rate_precision" and "alive";
     -weight * capped penalty for the other shaping terms; -weight once for "crash"),
     their sum (``reward``), |position error| and |body rates| (``norms``) and the
@@ -139,18 +124,18 @@ def _common_terms(
         smooth = 0.0
         for i in range(n):
             smooth += (action[b, i] - prev_action[b, i]) ** 2
-        terms[b, 0] = weights[0] * math.exp(-(e + offset[b]) / POSITION_SCALE)
-        terms[b, 1] = weights[1] * math.exp(-(e + offset[b]) / PRECISION_SCALE)
-        terms[b, 2] = -weights[2] * min(math.sqrt(dv), 5.0)
-        terms[b, 3] = -weights[3] * (1.0 - rot[b, 2, 2])
-        terms[b, 4] = -weights[4] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
+        terms[b, col[0]] = weights[col[0]] * math.exp(-(e + offset[b]) / POSITION_SCALE)
+        terms[b, col[1]] = weights[col[1]] * math.exp(-(e + offset[b]) / PRECISION_SCALE)
+        terms[b, col[2]] = -weights[col[2]] * min(math.sqrt(dv), 5.0)
+        terms[b, col[3]] = -weights[col[3]] * (1.0 - rot[b, 2, 2])
+        terms[b, col[4]] = -weights[col[4]] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
         rate_norm = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
         norms[b, 0] = e
         norms[b, 1] = rate_norm
-        terms[b, 5] = -weights[5] * min(rate_norm, 5.0)
-        terms[b, 6] = -weights[6] * smooth / n
-        terms[b, 7] = -weights[7] * min(power[b] / hover_power, 5.0)
-        terms[b, 8] = weights[8] * math.exp(-rate_norm / RATE_PRECISION_SCALE)
+        terms[b, col[5]] = -weights[col[5]] * min(rate_norm, 5.0)
+        terms[b, col[6]] = -weights[col[6]] * smooth / n
+        terms[b, col[7]] = -weights[col[7]] * min(power[b] / hover_power, 5.0)
+        terms[b, col[8]] = weights[col[8]] * math.exp(-rate_norm / RATE_PRECISION_SCALE)
         code = 0
         if e > bound or -x[b, 2] > ceiling:
             code = 2
@@ -167,8 +152,8 @@ def _common_terms(
             for k in range(terms.shape[1]):
                 terms[b, k] = 0.0  # no meaningful shaping (nor alive bonus) on a diverged state
         else:
-            terms[b, 9] = weights[9]  # alive
-        terms[b, 10] = -weights[10] if code > 0 else 0.0  # crash
+            terms[b, col[9]] = weights[col[9]]  # alive
+        terms[b, col[10]] = -weights[col[10]] if code > 0 else 0.0  # crash
         total = 0.0
         for k in range(terms.shape[1]):
             total += terms[b, k]
@@ -218,45 +203,90 @@ def _turn_by_yaw(vectors, heading):
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
 def _observation(
-    rows, err, v_world, rot, x, heading, yaw_ref, hover_speed, prev_action, extra, turn, noise, low, high, out
+    rows,
+    err,
+    v_world,
+    rot,
+    x,
+    heading,
+    yaw_ref,
+    hover_speed,
+    prev_action,
+    extra,
+    integral,
+    at,
+    turn,
+    noise,
+    low,
+    high,
+    out,
 ):
-    """For the envs ``rows`` (R,): the observation of the module table into ``out``
-    (R, D) float32 (row r: env rows[r]), in the heading frame if ``turn`` (then with
-    the heading error appended); ``noise`` (R, D) is added when given (shape (0, 0)
-    for none); non-finite entries become 0, then every entry is clipped to [low, high]."""
+    """For the envs ``rows`` (R,): the observation into ``out`` (R, D) float32 (row r:
+    env rows[r]), each block at its offset ``at`` (`_OBSERVATION_SLOTS` order, -1:
+    absent), in the heading frame if ``turn``; ``extra`` (B, k) is the task's blocks,
+    ``integral`` (B, 3) the error integral (observation frame); ``noise`` (R, D) is added
+    when given (shape (0, 0) for none); non-finite entries become 0, then every entry is
+    clipped to [low, high]."""
     n = prev_action.shape[1]
     k = extra.shape[1]
+    pos, vel, att, rates, rotors, prev, task, integ, head = (
+        at[0],
+        at[1],
+        at[2],
+        at[3],
+        at[4],
+        at[5],
+        at[6],
+        at[7],
+        at[8],
+    )
     row = np.empty(out.shape[1])
     for r in range(rows.shape[0]):
         b = rows[r]
         c, s = heading[b, 0], heading[b, 1]
-        _put(row, 0, err[b, 0], err[b, 1], err[b, 2], c, s, turn)
-        _put(row, 3, v_world[b, 0], v_world[b, 1], v_world[b, 2], c, s, turn)
+        _put(row, pos, err[b, 0], err[b, 1], err[b, 2], c, s, turn)
+        _put(row, vel, v_world[b, 0], v_world[b, 1], v_world[b, 2], c, s, turn)
         # Columns of the rotation matrix are the body axes in world coordinates;
         # turning them gives the rotation body -> heading frame (the tilt alone).
         for col in range(3):
             if turn:
-                row[6 + col] = c * rot[b, 0, col] + s * rot[b, 1, col]
-                row[9 + col] = c * rot[b, 1, col] - s * rot[b, 0, col]
+                row[att + col] = c * rot[b, 0, col] + s * rot[b, 1, col]
+                row[att + 3 + col] = c * rot[b, 1, col] - s * rot[b, 0, col]
             else:
-                row[6 + col] = rot[b, 0, col]
-                row[9 + col] = rot[b, 1, col]
-            row[12 + col] = rot[b, 2, col]
-        row[15], row[16], row[17] = x[b, 10], x[b, 11], x[b, 12]
+                row[att + col] = rot[b, 0, col]
+                row[att + 3 + col] = rot[b, 1, col]
+            row[att + 6 + col] = rot[b, 2, col]
+        row[rates], row[rates + 1], row[rates + 2] = x[b, 10], x[b, 11], x[b, 12]
         for i in range(n):
-            row[18 + i] = x[b, 13 + i] / hover_speed - 1.0
-            row[18 + n + i] = prev_action[b, i]
+            row[rotors + i] = x[b, N_BODY + i] / hover_speed - 1.0
+            row[prev + i] = prev_action[b, i]
         for i in range(k):
-            row[18 + 2 * n + i] = extra[b, i]
-        if turn:
+            row[task + i] = extra[b, i]
+        if integ >= 0:
+            row[integ], row[integ + 1], row[integ + 2] = integral[b, 0], integral[b, 1], integral[b, 2]
+        if head >= 0:
             c_ref, s_ref = math.cos(yaw_ref[b]), math.sin(yaw_ref[b])
-            row[18 + 2 * n + k] = s * c_ref - c * s_ref
-            row[19 + 2 * n + k] = c * c_ref + s * s_ref
+            row[head] = s * c_ref - c * s_ref
+            row[head + 1] = c * c_ref + s * s_ref
         for j in range(row.shape[0]):
             value = row[j] + noise[r, j] if noise.shape[0] else row[j]
             if not math.isfinite(value):  # a diverged env: keep the observation inside the space
                 value = 0.0
             out[r, j] = min(max(value, low[j]), high[j])
+
+
+#: The observation blocks whose offsets `_observation` receives, in its order ("task": the first task block).
+_OBSERVATION_SLOTS = (
+    "position_error",
+    "velocity",
+    "attitude",
+    "body_rates",
+    "rotor_speeds",
+    "previous_action",
+    "task",
+    "error_integral",
+    "heading_error",
+)
 
 
 MAX_EPISODE_SECONDS = 3600.0  # s
@@ -288,12 +318,17 @@ def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "ac
 
 
 class Task:
-    """Base class of a batched task. Subclasses set `extra_obs_dim` and implement
-    `sample_episode` and (optionally) `advance`, `extra_obs`, `reward_terms`."""
+    """Base class of a batched task. Subclasses declare their `observation_blocks`
+    (and `task_reward_terms`) and implement `sample_episode` and (optionally)
+    `advance`, `extra_obs`, `reward_terms`."""
 
     name = "task"
     default_episode_seconds = 10.0
-    extra_obs_dim = 0
+    #: The task's own observation blocks, after the common ones (sizes may be symbols
+    #: that `block_sizes` resolves); `extra_obs` returns them in this order.
+    observation_blocks: tuple[Field, ...] = ()
+    #: The task's own reward terms (penalties from `reward_terms`, weighted by `reward_weights`).
+    task_reward_terms: tuple[Field, ...] = ()
     #: Flight volume: |position error| above this ends the episode [m].
     bound = 20.0
     ceiling = 100.0  # m altitude
@@ -331,10 +366,20 @@ class Task:
         """Move references after a control step (`sim.time` already advanced)."""
 
     def extra_obs(self) -> np.ndarray:
+        """The task's observation blocks (B, k), world vectors in `to_observation_frame`."""
         return np.zeros((self.sim.num_envs, 0))
 
-    def extra_obs_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.full(self.extra_obs_dim, -np.inf), np.full(self.extra_obs_dim, np.inf)
+    def block_sizes(self) -> dict[str, int]:
+        """Values of the symbols in the sizes of `observation_blocks` (e.g. a lookahead)."""
+        return {}
+
+    def observation_bounds(self) -> dict[str, tuple[float, float]]:
+        """(low, high) of each of the task's observation blocks."""
+        return {}
+
+    @property
+    def extra_obs_dim(self) -> int:
+        return sum(f.size for f in Layout(self.observation_blocks).sized(**self.block_sizes()))
 
     def reward_terms(self) -> dict[str, np.ndarray]:
         """Task-specific penalties (positive numbers, weighted by `reward_weights`)."""
@@ -465,37 +510,29 @@ class EpisodeBatch:
         self._step_terms = np.zeros((B, len(STEP_TERMS)))
         self._task_components: dict[str, np.ndarray] = {}
         omega_max = spec.voltage_max / spec.k_v / self.sim.hover_speed  # no-load speed at V_max, normalised
-        lo_x, hi_x = self.task.extra_obs_bounds()
+        task_blocks = Layout(self.task.observation_blocks).sized(**self.task.block_sizes()).fields
+        self.observation_layout = observation_layout(
+            n, task_blocks, bool(self.error_integral), observation_frame == "heading"
+        )
         b = 2 * self.task.bound
-        heading = 2 if observation_frame == "heading" else 0
-        integral = np.full(3 if self.error_integral else 0, b * (self.error_integral or 0.0))
-        self.obs_low = np.concatenate(
-            [
-                np.full(3, -b),
-                np.full(3, -VELOCITY_BOUND),
-                np.full(9, -1.0),
-                np.full(3, -MAX_RATE),
-                np.full(n, -1.0),
-                np.full(n, -1.0),
-                lo_x,
-                -integral,
-                np.full(heading, -1.0),
-            ]
+        bounds = {
+            "position_error": (-b, b),
+            "velocity": (-VELOCITY_BOUND, VELOCITY_BOUND),
+            "attitude": (-1.0, 1.0),
+            "body_rates": (-MAX_RATE, MAX_RATE),
+            "rotor_speeds": (-1.0, max(4.0, omega_max)),
+            "previous_action": (-1.0, 1.0),
+            "error_integral": (-b * (self.error_integral or 0.0), b * (self.error_integral or 0.0)),
+            "heading_error": (-1.0, 1.0),
+            **self.task.observation_bounds(),
+        }
+        self.obs_low = self.observation_layout.fill({name: low for name, (low, _) in bounds.items()})
+        self.obs_high = self.observation_layout.fill({name: high for name, (_, high) in bounds.items()})
+        self.obs_dim = self.observation_layout.size
+        first_task = task_blocks[0].name if task_blocks else "task"
+        self._obs_offsets = self.observation_layout.offsets(
+            [first_task if slot == "task" else slot for slot in _OBSERVATION_SLOTS]
         )
-        self.obs_high = np.concatenate(
-            [
-                np.full(3, b),
-                np.full(3, VELOCITY_BOUND),
-                np.full(9, 1.0),
-                np.full(3, MAX_RATE),
-                np.full(n, max(4.0, omega_max)),
-                np.full(n, 1.0),
-                hi_x,
-                integral,
-                np.full(heading, 1.0),
-            ]
-        )
-        self.obs_dim = self.obs_low.size
         self._no_noise = np.zeros((0, 0))
         self._all_rows = np.arange(B, dtype=np.int64)
 
@@ -560,6 +597,7 @@ class EpisodeBatch:
             task.bound,
             task.ceiling,
             self._weight_vector,
+            _KERNEL_COLUMNS,
             terms,
             self._norms,
             self._reason,
@@ -605,8 +643,7 @@ class EpisodeBatch:
             noise = self.obs_noise * streams.standard_normal((rows.size, self.obs_dim))
         out = np.empty((rows.size, self.obs_dim), dtype=np.float32)
         extra = task.extra_obs()
-        if self.error_integral:
-            extra = np.concatenate([extra, task.to_observation_frame(self.integral)], axis=1)
+        integral = task.to_observation_frame(self.integral) if self.error_integral else self.integral
         _observation(
             rows,
             task.position_error(),
@@ -618,6 +655,8 @@ class EpisodeBatch:
             sim.hover_speed,
             self.prev_action,
             np.ascontiguousarray(extra, dtype=np.float64),
+            np.ascontiguousarray(integral, dtype=np.float64),
+            self._obs_offsets,
             task.observation_frame == "heading",
             noise,
             self.obs_low,

@@ -30,6 +30,7 @@ import numpy as np
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, check_number
 from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.layout import Field
 from multirotor_gym.physics.state import euler_to_quat
 from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
 
@@ -62,7 +63,14 @@ class ForwardFlightTask(Task):
     name = "ForwardFlight"
     default_episode_seconds = 20.0
     success_window = 1.0
-    extra_obs_dim = 7
+    observation_blocks = (
+        Field(
+            "air_velocity_command", 2, "m/s", "V_cmd (cos psi_cmd, sin psi_cmd), world horizontal (or heading frame)"
+        ),
+        Field("air_velocity_error", 3, "m/s", "(v - v_wind) - V_cmd (cos, sin, 0), world (or heading frame)"),
+        Field("heading_command_error", 2, "-", "sin, cos of (psi - psi_cmd)"),
+    )
+    task_reward_terms = (Field("airspeed", 1, "penalty", "weight * min(|air-velocity error|, 10 m/s)"),)
     reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
 
     def __init__(
@@ -85,9 +93,12 @@ class ForwardFlightTask(Task):
         self.next_command = np.zeros(B)
         self.table = trim_table(sim.spec, sim.model)
 
-    def extra_obs_bounds(self):
-        hi = np.array([20.0, 20.0, 40.0, 40.0, 40.0, 1.0, 1.0])
-        return -hi, hi
+    def observation_bounds(self):
+        return {
+            "air_velocity_command": (-20.0, 20.0),
+            "air_velocity_error": (-40.0, 40.0),
+            "heading_command_error": (-1.0, 1.0),
+        }
 
     def _command(self, index, rng):
         k = len(index)

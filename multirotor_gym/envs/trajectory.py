@@ -27,6 +27,7 @@ import numpy as np
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, initial_state_near_hover
 from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.layout import Field
 
 PATHS = ("circle", "lemniscate", "random", "mixed")
 PREVIEW = np.array([0.5, 1.0, 1.5])
@@ -37,7 +38,15 @@ CENTRE = np.array([0.0, 0.0, -10.0])
 class TrajectoryTask(Task):
     name = "Trajectory"
     default_episode_seconds = 15.0
-    extra_obs_dim = 3 * len(PREVIEW) + 3
+    observation_blocks = (
+        Field(
+            "reference_preview",
+            3 * len(PREVIEW),
+            "m",
+            "reference position at t + 0.5, 1.0, 1.5 s relative to the vehicle (world NED, or the heading frame)",
+        ),
+        Field("reference_velocity", 3, "m/s", "reference velocity now (world NED, or the heading frame)"),
+    )
 
     def __init__(self, sim, path: str = "mixed", **options):
         super().__init__(sim, **options)
@@ -49,9 +58,8 @@ class TrajectoryTask(Task):
         self.freq = np.zeros((B, 3, TERMS))
         self.phase = np.zeros((B, 3, TERMS))
 
-    def extra_obs_bounds(self):
-        hi = np.concatenate([np.full(9, 2 * self.bound), np.full(3, 20.0)])
-        return -hi, hi
+    def observation_bounds(self):
+        return {"reference_preview": (-2 * self.bound, 2 * self.bound), "reference_velocity": (-20.0, 20.0)}
 
     def _draw_path(self, rng, k):
         amp, freq, phase = np.zeros((k, 3, TERMS)), np.zeros((k, 3, TERMS)), np.zeros((k, 3, TERMS))

@@ -33,6 +33,7 @@ import numpy as np
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, check_number, initial_state_near_hover
 from multirotor_gym.envs.vector import MultirotorVectorEnv
+from multirotor_gym.layout import Field
 
 #: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
 PROGRESS_LOSS_CAP = 0.5
@@ -45,6 +46,19 @@ class WaypointTask(Task):
     # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
     # of the course flown; the velocity penalty is light because moving is the task.
     reward_weights = {"waypoint": -10.0, "progress": -10.0, "velocity": 0.02}
+    observation_blocks = (
+        Field(
+            "waypoints_ahead",
+            "3L",
+            "m",
+            "the L = ``lookahead`` waypoints after the current one, relative to the "
+            "vehicle (world NED, or the heading frame); the last repeats at the end of the course",
+        ),
+    )
+    task_reward_terms = (
+        Field("progress", 1, "bonus", "-weight * metres by which the course left shrank (a loss capped at 0.5 m)"),
+        Field("waypoint", 1, "bonus", "-weight each time a waypoint is reached"),
+    )
 
     def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
         super().__init__(sim, **options)
@@ -59,7 +73,6 @@ class WaypointTask(Task):
         self.reach_radius = check_number("reach_radius", reach_radius, 0.05, 5.0, "m")
         self.num_waypoints = int(num_waypoints)
         self.lookahead = int(lookahead)
-        self.extra_obs_dim = 3 * lookahead
         B = sim.num_envs
         self.waypoints = np.zeros((B, num_waypoints, 3))
         self.current = np.zeros(B, dtype=np.int64)
@@ -69,8 +82,11 @@ class WaypointTask(Task):
         self._course_left = np.zeros(B)
         self._progress = np.zeros(B)
 
-    def extra_obs_bounds(self):
-        return np.full(self.extra_obs_dim, -2 * self.bound), np.full(self.extra_obs_dim, 2 * self.bound)
+    def block_sizes(self):
+        return {"L": self.lookahead}
+
+    def observation_bounds(self):
+        return {"waypoints_ahead": (-2 * self.bound, 2 * self.bound)}
 
     def sample_episode(self, index, rng):
         k, K = len(index), self.num_waypoints
