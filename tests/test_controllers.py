@@ -180,6 +180,7 @@ def test_reset_clears_integrators():
 
 
 # -- closed-loop flight -----------------------------------------------------------------
+@pytest.mark.slow
 def test_hover_hold(spec):
     """1 m offset, 20 deg tilt, 0.5 rad/s rates -> position error < 0.1 m and rates
     < 0.1 rad/s over the last 2 s of 8 s. Achieved: ~0.01 m and < 0.001 rad/s."""
@@ -195,6 +196,7 @@ def test_hover_hold(spec):
     assert yaw_err < np.radians(1.0)
 
 
+@pytest.mark.slow
 def test_hover_hold_px4_spin_pattern():
     """The other quad-x spin pattern (front-right counter-clockwise) flies the same: a
     yaw allocation built on the wrong signs would diverge in yaw here."""
@@ -205,6 +207,7 @@ def test_hover_hold_px4_spin_pattern():
     assert np.abs(quat_to_euler(hist[-100:, :, 6:10])[..., 2]).max() < np.radians(1.0)
 
 
+@pytest.mark.slow
 def test_large_tilt_recovery(spec):
     """60 deg tilt with 2 rad/s rates, half of the cases rolling further into the tilt:
     altitude loss < 3 m, ends within 0.2 m. Achieved: loss 0.09-0.15 m, end < 0.02 m."""
@@ -226,6 +229,7 @@ def test_large_tilt_recovery(spec):
     assert end < 0.2
 
 
+@pytest.mark.slow
 def test_waypoint_sequence(spec):
     """Three waypoints 3-5 m apart (with altitude changes), two sequences in one batch:
     each is reached (within 0.2 m and below 0.5 m/s) in under 4 s; the last is held
@@ -264,6 +268,7 @@ def test_waypoint_sequence(spec):
     assert final < 0.2
 
 
+@pytest.mark.slow
 def test_circle_tracking(spec):
     """Circle of radius 2 m at 0.5 rad/s with velocity and acceleration feed-forward: RMS
     error over the last lap < 0.15 m (requirement). Achieved: 0.0024-0.0031 m RMS and max."""
@@ -284,6 +289,7 @@ def test_circle_tracking(spec):
     assert rms < 0.15
 
 
+@pytest.mark.slow
 def test_forward_flight(spec):
     """Velocity mode (north/east NaN, altitude held) at 10 and 15 m/s north, 15 m/s east
     with heading 90 deg, 10 m/s north flown sideways (heading 90 deg), and 18 m/s:
@@ -311,6 +317,7 @@ def test_forward_flight(spec):
     assert np.all(yaw_err < np.radians(2.0))
 
 
+@pytest.mark.slow
 def test_hover_in_constant_wind(spec):
     """Constant 5 m/s wind (horizontal in three directions, and with a vertical part):
     hover within 0.2 m after 7 s, both when the controller is not told the wind (its
@@ -335,6 +342,7 @@ def test_hover_in_constant_wind(spec):
     assert errs.max() < 0.2
 
 
+@pytest.mark.slow
 def test_reference_options_yaw_rate_heading_hold_velocity_only():
     """One batch, three reference styles: (a) a yaw ramp at 0.5 rad/s with yaw-rate
     feed-forward, (b) yaw NaN (heading latched and held) while flying to a point 3 m away,

@@ -302,6 +302,7 @@ def test_rgb_array_render_headless():
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10
 
 
+@pytest.mark.slow
 def test_record_video_writes_a_file(tmp_path):
     env = make("multirotor_gym/Hover-v0", render_mode="rgb_array", render_size=96, episode_seconds=0.3)
     env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda i: i == 0, disable_logger=True)

@@ -10,6 +10,7 @@ finer step to 10 um in position, 1e-6 in quaternion, 1e-6 rad/s in rates and
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from multirotor_gym import get_vehicle
 from multirotor_gym.physics import DEFAULT_PHYSICS_HZ, step, trim
@@ -51,6 +52,7 @@ print(digest.hexdigest())
 """
 
 
+@pytest.mark.slow
 def test_first_compile_and_cached_kernels_repeat_a_rollout_bit_for_bit(tmp_path):
     """A run repeats bit for bit whether numba compiles the kernels in the process
     (a fresh install's first run) or loads them from its cache (every later run)."""

@@ -52,6 +52,7 @@ def test_conditions_are_the_documented_set():
     assert nominal_kwargs(kwargs) == {"vehicle": "hex", "observation_frame": "heading"}
 
 
+@pytest.mark.slow
 def test_panel_of_a_tiny_trained_run_from_the_command_line(tmp_path, capsys):
     from multirotor_gym.cli import evaluate_main
     from multirotor_gym.training.config import TrainConfig

@@ -54,6 +54,7 @@ def _mixed_actions(step, n_rotors, rng):
 # --------------------------------------------------------------------------- asynchronous autoreset
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", IDS)
 def test_vector_env_matches_single_envs_under_asynchronous_autoresets(env_id):
     n, seed, steps = 4, 10, 600
@@ -84,6 +85,7 @@ def test_vector_env_matches_single_envs_under_asynchronous_autoresets(env_id):
     assert partial.sum() >= 4 and not ends.all(axis=1).any()
 
 
+@pytest.mark.slow
 def test_vector_ctbr_matches_single_ctbr_under_asynchronous_autoresets():
     """The CTBR rate integral restarts per env at its own autoreset."""
     n, seed = 4, 3
@@ -367,6 +369,7 @@ def test_waypoint_progress_loss_is_capped_per_step():
 # --------------------------------------------------------------------------- bounded fuzz
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", IDS)
 def test_fuzz_every_vehicle_everything_hard(env_id):
     """~3 s per id: every preset, the two configurations of scripts/fuzz.py alternating,

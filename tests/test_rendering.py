@@ -180,6 +180,7 @@ def test_bad_inputs_raise_clear_errors():
         MultirotorRenderer(spec, view_radius=-1.0)
 
 
+@pytest.mark.slow
 def test_renderer_does_not_import_pyplot():
     code = (
         "import sys, numpy as np\n"

@@ -219,6 +219,7 @@ def wait_for(path: Path, process: subprocess.Popen, seconds: float = 180.0) -> N
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_sigint_saves_the_run_and_resume_continues_at_its_step(tmp_path, capsys):
     """Ctrl-C in the middle of training: exit status 130, model.zip, statistics,
     train_time.txt and status.json at the step of the last update, the resume
@@ -274,6 +275,7 @@ def test_sigint_saves_the_run_and_resume_continues_at_its_step(tmp_path, capsys)
     assert abs(status["train_seconds"] - read_train_time(out)[0]) <= 0.1
 
 
+@pytest.mark.slow
 def test_sigterm_saves_an_off_policy_run_with_its_replay_buffer(tmp_path, capsys):
     """SIGTERM to an SAC run (in this process): status "interrupted", the replay
     buffer saved with the model; resuming loads it and the finished run drops it."""

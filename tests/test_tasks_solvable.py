@@ -20,6 +20,9 @@ from agents.controllers import ControllerPolicy
 from multirotor_gym import get_vehicle
 from multirotor_gym.training.evaluate import episode_metrics, run_episodes, success_window
 
+# closed-loop flights of every id and preset: the slow suite (`-m "not slow"` skips them)
+pytestmark = pytest.mark.slow
+
 VEHICLES = ["quad_x", "quad_plus", "hex"]
 EPISODES = 4
 

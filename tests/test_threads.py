@@ -74,6 +74,7 @@ def _pool() -> int:
 pytest.importorskip("torch")
 
 
+@pytest.mark.slow
 def test_automatic_settings_follow_the_available_cores_and_are_reported():
     out = _read_back()
     cores = out["cores"]
@@ -89,6 +90,7 @@ def test_automatic_settings_follow_the_available_cores_and_are_reported():
     assert f"torch {cores}" in line and "PASSIVE" in line and "set by" not in line
 
 
+@pytest.mark.slow
 def test_environment_variables_override_and_are_named_in_the_report():
     out = _read_back(
         {threads.ENV_NUMBA_THREADS: "1", threads.ENV_TORCH_THREADS: "2", threads.ENV_WAIT_POLICY: "default"}
@@ -101,6 +103,7 @@ def test_environment_variables_override_and_are_named_in_the_report():
     assert threads.ENV_NUMBA_THREADS in out["line"] and threads.ENV_TORCH_THREADS in out["line"]
 
 
+@pytest.mark.slow
 def test_arguments_override_the_environment():
     out = _read_back(
         {threads.ENV_NUMBA_THREADS: "2", threads.ENV_TORCH_THREADS: "2"},
@@ -110,12 +113,14 @@ def test_arguments_override_the_environment():
     assert set(out["reported"]["sources"].values()) - {"auto"} == {"argument"}
 
 
+@pytest.mark.slow
 def test_numba_threads_are_capped_by_numba_pool():
     out = _read_back({"NUMBA_NUM_THREADS": "1"}, {"numba_threads": 2})
     assert out["numba_threads"] == out["reported"]["numba_threads"] == 1
     assert any("capped" in note for note in out["reported"]["notes"])
 
 
+@pytest.mark.slow
 @pytest.mark.skipif("omp" not in threads.available_layers(), reason="numba's OpenMP layer is not available")
 def test_torch_count_survives_numba_openmp_layer():
     # numba's OpenMP layer sets the (shared) OpenMP thread count to its pool size
@@ -126,6 +131,7 @@ def test_torch_count_survives_numba_openmp_layer():
     assert out["reported"]["sources"]["threading_layer"] == threads.ENV_THREADING_LAYER
 
 
+@pytest.mark.slow
 def test_torch_imported_first_is_reported_and_gets_one_thread():
     # torch (hence its OpenMP runtime) loaded before multirotor_gym: passive waiting
     # cannot reach it, the report says so, and torch gets no OpenMP threads to spin
@@ -137,6 +143,7 @@ def test_torch_imported_first_is_reported_and_gets_one_thread():
         assert any("torch on 1 thread" in note for note in out["reported"]["notes"]), out
 
 
+@pytest.mark.slow
 def test_user_openmp_wait_setting_is_left_alone():
     out = _read_back({"OMP_WAIT_POLICY": "ACTIVE"})
     assert out["OMP_WAIT_POLICY"] == "ACTIVE" and out["reported"]["wait_policy"] == "user: OMP_WAIT_POLICY=ACTIVE"
@@ -175,6 +182,7 @@ print(json.dumps(out))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("torch_threads", [1, 2])
 def test_no_thread_spins_after_a_parallel_operation(torch_threads):
     base = {k: v for k, v in os.environ.items() if k not in _CLEAR}
@@ -236,6 +244,7 @@ print(json.dumps({"layer": settings.threading_layer,
 """
 
 
+@pytest.mark.slow
 def test_parallel_kernel_from_several_threads_at_once():
     # numba's workqueue layer aborts the process on concurrent parallel launches; the
     # dispatcher runs a concurrent caller on the serial kernel, with the same result
@@ -269,6 +278,7 @@ def test_available_cores_and_layers():
     assert "workqueue" in layers and set(layers) <= set(threads.LAYERS)
 
 
+@pytest.mark.slow
 def test_bench_train_runs_in_a_tiny_configuration(tmp_path):
     out = tmp_path / "bench.json"
     tiny = [

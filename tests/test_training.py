@@ -43,6 +43,7 @@ COMMON = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 @pytest.mark.parametrize("algo", list(SHORT))
 def test_short_training_saves_reloads_and_evaluates(algo, env_id, tmp_path):
@@ -74,6 +75,7 @@ def test_short_training_saves_reloads_and_evaluates(algo, env_id, tmp_path):
     assert evaluate_policy_fn(env_id, act, episodes=3, seed=5, **loaded_config.env_kwargs) == summary  # seeded
 
 
+@pytest.mark.slow
 def test_best_model_reproduces_its_recorded_evaluation(tmp_path):
     """``load_policy(run, "best")`` is the model and observation statistics that
     the periodic evaluation scored: flown again on envs seeded as that evaluation
@@ -319,6 +321,7 @@ def test_bad_algorithm_env_and_config_file(tmp_path):
         TrainConfig.load(tmp_path / "none.toml")
 
 
+@pytest.mark.slow
 def test_cli_train_then_evaluate(tmp_path, capsys):
     """``train --then-evaluate`` trains with the options given and prints the
     evaluation of the best model on the documented seeds (100000, 100001, ...)."""
@@ -354,6 +357,7 @@ def test_cli_train_then_evaluate(tmp_path, capsys):
     assert row in text.splitlines()
 
 
+@pytest.mark.slow
 def test_checkpoints_reload_and_evaluate(tmp_path, capsys, monkeypatch):
     """Checkpoints are listed by step count, each reloads with its own observation
     statistics, and `evaluate --checkpoints` reports success against steps."""
