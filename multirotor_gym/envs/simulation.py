@@ -10,16 +10,20 @@ from __future__ import annotations
 import copy
 import math
 import numbers
+import zlib
+from pathlib import Path
 
 import numba as nb
 import numpy as np
 
 from multirotor_gym.envs.randomization import Randomization
 from multirotor_gym.envs.rng import BatchRandom
+from multirotor_gym.physics import kernels
 from multirotor_gym.physics import params as P
 from multirotor_gym.physics.dynamics import step_inplace
+from multirotor_gym.physics.kernels import motor_current, rotation
 from multirotor_gym.physics.models import check_model
-from multirotor_gym.physics.params import params_of
+from multirotor_gym.physics.params import params_of, refresh_stale_kernels
 from multirotor_gym.physics.state import N_BODY
 from multirotor_gym.physics.trim import hover_speed_estimate
 from multirotor_gym.vehicles import get_vehicle
@@ -69,17 +73,8 @@ def _derived(x, volt, wind, prm, rot, heading, v_world, v_air, current, power):
     state) and electrical power."""
     n = volt.shape[1]
     for b in range(x.shape[0]):
-        qw, qx, qy, qz = x[b, 6], x[b, 7], x[b, 8], x[b, 9]
         r = rot[b]
-        r[0] = 1.0 - 2.0 * (qy * qy + qz * qz)
-        r[1] = 2.0 * (qx * qy - qw * qz)
-        r[2] = 2.0 * (qx * qz + qw * qy)
-        r[3] = 2.0 * (qx * qy + qw * qz)
-        r[4] = 1.0 - 2.0 * (qx * qx + qz * qz)
-        r[5] = 2.0 * (qy * qz - qw * qx)
-        r[6] = 2.0 * (qx * qz - qw * qy)
-        r[7] = 2.0 * (qy * qz + qw * qx)
-        r[8] = 1.0 - 2.0 * (qx * qx + qy * qy)
+        r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8] = rotation(x[b, 6], x[b, 7], x[b, 8], x[b, 9])
         # Yaw from the nose axis projected on the horizontal; nose straight up or down: yaw 0.
         level = math.sqrt(r[0] * r[0] + r[3] * r[3])
         heading[b, 0] = r[0] / level if level > 1e-9 else 1.0
@@ -90,11 +85,23 @@ def _derived(x, volt, wind, prm, rot, heading, v_world, v_air, current, power):
             v_air[b, i] = x[b, 3 + i] - (r[i] * wind[b, 0] + r[3 + i] * wind[b, 1] + r[6 + i] * wind[b, 2])
         total = 0.0
         for i in range(n):
-            vm = min(max(volt[b, i], prm[b, P.VMIN]), prm[b, P.VMAX])
-            cur = (vm - prm[b, P.KV] * x[b, N_BODY + i]) / prm[b, P.RM]
+            vm, cur = motor_current(prm[b], x[b, N_BODY + i], volt[b, i])
             current[b, i] = cur
             total += vm * cur
         power[b] = total
+
+
+# _derived inlines kernels from kernels.py, which numba's cache of this file does not
+# track: the stamp (kernels.py's source and the parameter offsets) refreshes it.
+_STAMP = (*kernels.STAMP, zlib.crc32(Path(kernels.__file__).read_bytes()))
+
+
+@nb.njit(cache=True)
+def _compiled_stamp():
+    return _STAMP
+
+
+refresh_stale_kernels(globals(), _compiled_stamp, _STAMP)
 
 
 class BatchedSimulation:

@@ -47,6 +47,7 @@ from multirotor_gym.physics.params import (
     VMIN,
     refresh_stale_kernels,
 )
+from multirotor_gym.physics.state import N_BODY  # state entries before the rotor speeds
 
 # Fast-math without the no-NaN/no-inf assumptions: a diverging state must still
 # come back as NaN/inf so that callers can detect it. Without "reassoc" too: with
@@ -64,9 +65,9 @@ CQ0, CQmu0, CQmux, CQmuz = _CI["CQ0"], _CI["CQmu0"], _CI["CQmux"], _CI["CQmuz"]
 CQmu02, CQmux2, CQmuz2 = _CI["CQmu02"], _CI["CQmux2"], _CI["CQmuz2"]
 CQmu0mux, CQmu0muz, CQmuxmuz = _CI["CQmu0mux"], _CI["CQmu0muz"], _CI["CQmuxmuz"]
 
-N_BODY = 13  # state entries before the rotor speeds
 
-_OFFSETS = (
+#: The parameter-row offsets the kernels read (numba freezes them at compile time).
+STAMP = (
     MASS,
     GRAVITY,
     RHO,
@@ -88,9 +89,9 @@ _OFFSETS = (
 
 
 @nb.njit(cache=True)
-def compiled_offsets():
+def compiled_stamp():
     """The parameter-row offsets this module's kernels were compiled with."""
-    return _OFFSETS
+    return STAMP
 
 
 @nb.njit(**_JIT)
@@ -187,6 +188,38 @@ def airframe(prm, u, v, w, p, q, r):
     )
 
 
+@nb.njit(inline="always", **_JIT)
+def rotation(qw, qx, qy, qz):
+    """Rotation matrix body -> world of a unit quaternion (qw, qx, qy, qz), row-major
+    9-tuple: the compiled twin of `multirotor_gym.physics.state.quat_to_rotation`.
+    Inlined into its callers (numba IR), so each compiles it with its own flags."""
+    return (
+        1.0 - 2.0 * (qy * qy + qz * qz),
+        2.0 * (qx * qy - qw * qz),
+        2.0 * (qx * qz + qw * qy),
+        2.0 * (qx * qy + qw * qz),
+        1.0 - 2.0 * (qx * qx + qz * qz),
+        2.0 * (qy * qz - qw * qx),
+        2.0 * (qx * qz - qw * qy),
+        2.0 * (qy * qz + qw * qx),
+        1.0 - 2.0 * (qx * qx + qy * qy),
+    )
+
+
+@nb.njit(inline="always", **_JIT)
+def motor_voltage(prm, voltage):
+    """The commanded voltage clipped to [voltage_min, voltage_max] of parameter row ``prm``."""
+    return min(max(voltage, prm[VMIN]), prm[VMAX])
+
+
+@nb.njit(inline="always", **_JIT)
+def motor_current(prm, omega, voltage):
+    """Motor current i = (v_m - k_v Omega) / R_m (Eq. 16a), v_m the clipped voltage;
+    returns (v_m, i). The compiled twin of `multirotor_gym.physics.motor.motor_current`."""
+    vm = motor_voltage(prm, voltage)
+    return vm, (vm - prm[KV] * omega) / prm[RM]
+
+
 @nb.njit(**_JIT)
 def motor_accel(prm, omega, voltage, torque):
     """DC motor with the rotor as load, Eq. 17 / Eq. 32:
@@ -194,7 +227,7 @@ def motor_accel(prm, omega, voltage, torque):
     The voltage is clipped to [voltage_min, voltage_max]. Rotor speed is held
     at zero rather than reversed: at Omega <= 0 a negative acceleration is
     cut to zero (fixed-pitch rotors on ESCs that do not reverse)."""
-    vm = min(max(voltage, prm[VMIN]), prm[VMAX])
+    vm = motor_voltage(prm, voltage)
     acc = (-(prm[KT] * prm[KV] / prm[RM]) * omega + (prm[KT] / prm[RM]) * vm + torque) / prm[JZ]
     if omega <= 0.0 and acc < 0.0:
         acc = 0.0
@@ -216,15 +249,7 @@ def derivative(prm, n, x, volt, wind, dx):
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     a, b, c, d = qw * inv, qx * inv, qy * inv, qz * inv
-    r00 = 1.0 - 2.0 * (c * c + d * d)
-    r01 = 2.0 * (b * c - a * d)
-    r02 = 2.0 * (b * d + a * c)
-    r10 = 2.0 * (b * c + a * d)
-    r11 = 1.0 - 2.0 * (b * b + d * d)
-    r12 = 2.0 * (c * d - a * b)
-    r20 = 2.0 * (b * d - a * c)
-    r21 = 2.0 * (c * d + a * b)
-    r22 = 1.0 - 2.0 * (b * b + c * c)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(a, b, c, d)
     u, v, w = x[3], x[4], x[5]
     p, q, r = x[10], x[11], x[12]
     # Air-relative body velocity.
@@ -344,4 +369,4 @@ def wrench_batch(prm, vair, omega, omega_r, omega_dot, out, torque):
         out[bi, 5] = mz + gz + an
 
 
-refresh_stale_kernels(globals(), compiled_offsets, _OFFSETS)
+refresh_stale_kernels(globals(), compiled_stamp, STAMP)

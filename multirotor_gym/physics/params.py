@@ -84,17 +84,18 @@ def hover_inflow(weight, air_density, disk_area):
     return np.sqrt(weight / (2.0 * air_density * disk_area))
 
 
-def refresh_stale_kernels(namespace: dict, compiled_offsets, offsets: tuple) -> bool:
-    """Drop a module's on-disk numba cache if it was compiled with other offsets.
+def refresh_stale_kernels(namespace: dict, compiled_stamp, stamp: tuple) -> bool:
+    """Drop a module's on-disk numba cache if it was compiled with another stamp.
 
     numba keys its cache by a kernel's own source file, not by the globals the kernel
     reads; the offsets above are such globals, so after a change to `PARAMETERS` the
-    cached kernels of an unchanged module would index the old layout. Each kernel
-    module has a cached ``compiled_offsets()`` returning the offsets it was compiled
-    with; when they differ from ``offsets``, every numba function of ``namespace`` is
-    recompiled on its next call (``Dispatcher.recompile`` flushes its cache). Returns
-    whether it did."""
-    if tuple(compiled_offsets()) == tuple(offsets):
+    cached kernels of an unchanged module would index the old layout (and a kernel
+    that inlines another file's kernels would keep their old code). Each kernel
+    module has a cached ``compiled_stamp()`` returning the stamp (offsets, a source
+    checksum) it was compiled with; when it differs from ``stamp``, every numba
+    function of ``namespace`` is recompiled on its next call (``Dispatcher.recompile``
+    flushes its cache). Returns whether it did."""
+    if tuple(compiled_stamp()) == tuple(stamp):
         return False
     for value in list(namespace.values()):
         if hasattr(value, "recompile") and hasattr(value, "py_func"):
