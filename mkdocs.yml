@@ -4,6 +4,13 @@ repo_name: multirotor_gym
 docs_dir: docs
 strict: true
 
+# Broken links and anchors fail the strict build.
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
 theme:
   name: material
   features:
