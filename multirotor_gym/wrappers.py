@@ -90,9 +90,7 @@ class _CTBRMap(_RotorSpeedMap):
         self.rate_gain = _gains("rate_gain", rate_gain, 0.0, 1000.0, "rad/s")
         self.rate_integral_gain = _gains("rate_integral_gain", rate_integral_gain, 0.0, 1e5, "rad/s^2")
         self.integral = np.zeros((sim.num_envs, 3))
-        a, b = self.allocator._a, self.allocator._b_hover
-        om = self.allocator.max_speed
-        self.thrust_max = sim.spec.num_rotors * (a * om * om - b * om)
+        self.thrust_max = self.allocator.max_thrust
         self.inertia = sim.spec.inertia
 
     def prepare(self, action, batch: bool, name: str):
@@ -141,13 +139,46 @@ def _gains(name, value, low, high, unit, open_low=False) -> np.ndarray:
     return arr
 
 
-class _MapActionWrapper(gym.ActionWrapper):
+class _Readouts:
+    """Read-only views of a wrapper's map (the module doc's symbols)."""
+
+    _map: _RotorSpeedMap
+    _batched: bool  # a vector wrapper (leading env axis) or a single-env one
+
+    @property
+    def max_speed(self) -> float:
+        """Omega_max [rad/s]: the commanded rotor speed at a = +1 (`ControlAllocator.max_speed`)."""
+        return self._map.max_speed
+
+
+class _CTBRReadouts(_Readouts):
+    _map: _CTBRMap
+
+    @property
+    def thrust_max(self) -> float:
+        """T_max [N]: the collective thrust commanded at c = +1 (`ControlAllocator.max_thrust`)."""
+        return self._map.thrust_max
+
+    @property
+    def rate_max(self) -> np.ndarray:
+        """(3,) body rates (p, q, r) commanded at +1 [rad/s] (a copy)."""
+        return self._map.rate_max.copy()
+
+    @property
+    def rate_integral(self) -> np.ndarray:
+        """The PI rate loop's integral of the rate error [rad] (a copy): (3,) for the single
+        env, (B, 3) for the vector env; zero at the start of each episode."""
+        return self._map.integral.copy() if self._batched else self._map.integral[0].copy()
+
+
+class _MapActionWrapper(_Readouts, gym.ActionWrapper):
     """A single-env action wrapper whose map may hold state: `step` validates the
     action, lets the env step and only then commits the map's new state, so that a
     rejected call (by this wrapper or by the env) leaves everything as it was.
     `action` is the map without the commit."""
 
     _map: _RotorSpeedMap
+    _batched = False
 
     def action(self, action):
         return self._map.prepare(action, False, f"{type(self).__name__} action")[0][0]
@@ -159,10 +190,11 @@ class _MapActionWrapper(gym.ActionWrapper):
         return result
 
 
-class _VectorMapActionWrapper(VectorActionWrapper):
+class _VectorMapActionWrapper(_Readouts, VectorActionWrapper):
     """`_MapActionWrapper` for the native vector env."""
 
     _map: _RotorSpeedMap
+    _batched = True
 
     def actions(self, actions):
         return self._map.prepare(actions, True, f"{type(self).__name__} actions")[0]
@@ -183,7 +215,7 @@ class RotorSpeedAction(_MapActionWrapper):
         self.action_space = spaces.Box(-1.0, 1.0, env.action_space.shape, dtype=np.float32)
 
 
-class CTBRAction(_MapActionWrapper):
+class CTBRAction(_CTBRReadouts, _MapActionWrapper):
     """Collective thrust and body-rate commands in [-1, 1]^4 (see module doc).
 
     Args:
@@ -214,7 +246,7 @@ class VectorRotorSpeedAction(_VectorMapActionWrapper):
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, env.num_envs)
 
 
-class VectorCTBRAction(_VectorMapActionWrapper):
+class VectorCTBRAction(_CTBRReadouts, _VectorMapActionWrapper):
     """`CTBRAction` for the native vector env."""
 
     def __init__(

@@ -109,6 +109,22 @@ def test_allocation_matches_simulator_wrench(name):
 
 
 @pytest.mark.parametrize("name", VEHICLES)
+def test_allocator_max_thrust_is_the_simulated_thrust_at_max_speed(name):
+    """`ControlAllocator.max_thrust` (read-only) is what the simulator's rotor model
+    gives with every rotor at `max_speed` in still air (Eq. 15c at rest), and full
+    collective asks for no more: its allocation puts every rotor at max_speed."""
+    spec = get_vehicle(name)
+    alloc = ControlAllocator(spec)
+    speed = np.full(spec.num_rotors, alloc.max_speed)
+    force, _ = rotor_wrench(spec, np.zeros(3), np.zeros(3), speed, np.zeros_like(speed))
+    np.testing.assert_allclose(alloc.max_thrust, -force[2], rtol=1e-9)
+    assert spec.weight < alloc.max_thrust
+    np.testing.assert_allclose(alloc(alloc.max_thrust, np.zeros(3)).rotor_speed, speed[None], rtol=1e-9)
+    with pytest.raises(AttributeError):
+        alloc.max_thrust = 1.0
+
+
+@pytest.mark.parametrize("name", VEHICLES)
 def test_allocation_saturation_priority(name):
     """Under saturation: roll/pitch kept, then thrust, yaw given up first; speeds in range."""
     spec = get_vehicle(name)

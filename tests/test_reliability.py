@@ -111,7 +111,7 @@ def test_vector_ctbr_matches_single_ctbr_under_asynchronous_autoresets():
                 ends[t, i] = True
                 obs, _ = e.reset()
             np.testing.assert_array_equal(vobs[i], obs, err_msg=f"step {t}, env {i}")
-            np.testing.assert_array_equal(venv._map.integral[i], e._map.integral[0])
+            np.testing.assert_array_equal(venv.rate_integral[i], e.rate_integral)
     assert ends.sum(axis=0).min() >= 2 and (ends.any(axis=1) & ~ends.all(axis=1)).sum() >= 4, np.argwhere(ends)
 
 
@@ -165,8 +165,8 @@ def _state(env):
     }
     inner = env
     while inner is not env.unwrapped:
-        if hasattr(inner, "_map") and hasattr(inner._map, "integral"):
-            state["ctbr_integral"] = inner._map.integral.copy()
+        if isinstance(inner, (CTBRAction, VectorCTBRAction)):
+            state["ctbr_integral"] = inner.rate_integral
         inner = inner.env
     return state
 

@@ -17,7 +17,7 @@ def test_rotor_speed_commands_are_tracked(vehicle):
     env.reset(seed=0)
     spec = env.unwrapped.vehicle
     target = 1.1 * hover_speed_estimate(spec)
-    a = np.full(spec.num_rotors, 2 * target / env._map.max_speed - 1, dtype=np.float32)
+    a = np.full(spec.num_rotors, 2 * target / env.max_speed - 1, dtype=np.float32)
     for _ in range(20):  # 0.2 s: several closed-loop time constants (~12 ms)
         env.step(a)
     np.testing.assert_allclose(env.unwrapped.state[13:], target, rtol=0.02)
@@ -27,9 +27,9 @@ def test_ctbr_holds_commanded_rates_and_thrust():
     env = CTBRAction(gym.make("multirotor_gym/Hover-v0", tilt_max_deg=0.0, rate_max=0.0, speed_max=0.0))
     env.reset(seed=0)
     spec = env.unwrapped.vehicle
-    hover_cmd = 2 * spec.weight / env._map.thrust_max - 1
+    hover_cmd = 2 * spec.weight / env.thrust_max - 1
     rate_cmd = np.array([0.5, -0.3, 0.4])  # rad/s
-    a = np.concatenate([[hover_cmd], rate_cmd / env._map.rate_max]).astype(np.float32)
+    a = np.concatenate([[hover_cmd], rate_cmd / env.rate_max]).astype(np.float32)
     for _ in range(40):
         env.step(a)
     np.testing.assert_allclose(env.unwrapped.state[10:13], rate_cmd, atol=0.05)
@@ -65,3 +65,30 @@ def test_vector_wrappers_match_single():
     obs, *_ = rs.step(np.zeros((3, 4), dtype=np.float32))
     assert obs.shape == (3, rs.single_observation_space.shape[0])
     assert rs.action_space.shape == (3, 4)
+
+
+def test_ctbr_readouts_are_read_only_copies_of_the_loop_state():
+    """The wrapper's public read-outs: T_max above the weight, rate_max as configured,
+    the rate integral zero at reset, growing with a held rate error, and a copy (writing
+    to it, or assigning a read-out, changes nothing)."""
+    still = dict(tilt_max_deg=0.0, rate_max=0.0, speed_max=0.0)  # start at rest
+    env = CTBRAction(gym.make("multirotor_gym/Hover-v0", **still), rate_max=(2.0, 3.0, 1.0))
+    env.reset(seed=0)
+    spec = env.unwrapped.vehicle
+    assert env.thrust_max > spec.weight and env.max_speed > hover_speed_estimate(spec)
+    np.testing.assert_array_equal(env.rate_max, [2.0, 3.0, 1.0])
+    np.testing.assert_array_equal(env.rate_integral, np.zeros(3))
+    env.step(np.array([0.0, 0.0, 0.5, 0.0], dtype=np.float32))  # ask q = 1.5 rad/s from rest
+    integral = env.rate_integral
+    assert integral.shape == (3,) and integral[1] > 0.0
+    integral[:] = 99.0
+    env.rate_max[:] = 99.0
+    assert env.rate_integral[1] < 99.0 and env.rate_max[1] == 3.0
+    for name in ("thrust_max", "rate_max", "rate_integral", "max_speed"):
+        with pytest.raises(AttributeError):
+            setattr(env, name, 0.0)
+    venv = VectorCTBRAction(
+        gym.make_vec("multirotor_gym/Hover-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    )
+    venv.reset(seed=0)
+    assert venv.rate_integral.shape == (3, 3) and venv.thrust_max == env.thrust_max

@@ -116,6 +116,7 @@ class ControlAllocator:
         allocation: (N, 4) pseudo-inverse of A.
         kappa: dN/dT of one rotor at hover [N m / N] (torque/thrust slope).
         hover_speed, min_speed, max_speed: [rad/s].
+        max_thrust: collective thrust at max_speed in still air [N] (read-only).
     """
 
     def __init__(self, spec: VehicleSpec, idle_fraction: float = 0.3, model: str = DEFAULT_MODEL) -> None:
@@ -143,6 +144,14 @@ class ControlAllocator:
         self.max_speed = _max_steady_speed(spec, c_q)
         if not self.max_speed > om:
             raise ValueError(f"{spec.name}: the motor cannot hold hover speed at voltage_max")
+
+    @property
+    def max_thrust(self) -> float:
+        """Largest collective thrust [N] on the allocator's hover thrust curve (Eq. 15c at
+        rest, still air): N (a Omega_max^2 - b Omega_max) at `max_speed`, a and b the
+        C_T0 and C_Tmu0 terms of the module doc. Read-only."""
+        om = self.max_speed
+        return self.spec.num_rotors * (self._a * om * om - self._b_hover * om)
 
     # -- yaw through rotor momentum exchange ---------------------------------------
     def drag_yaw_moment(self, rotor_speed: np.ndarray) -> np.ndarray:
