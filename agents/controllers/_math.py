@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from multirotor_gym.physics.state import N_BODY, quat_to_rotation
+from multirotor_gym.physics.state import N_BODY, QUATERNION, quat_to_rotation
 
 
 def as_batch_state(state, num_rotors: int) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -34,7 +34,7 @@ def broadcast_rows(value, batch: int, width: int | None, name: str) -> np.ndarra
 
 def rotation(x: np.ndarray) -> np.ndarray:
     """Body -> world rotation matrices (B, 3, 3) of state rows (B, 13+N)."""
-    return quat_to_rotation(x[:, 6:10])
+    return quat_to_rotation(x[:, QUATERNION])
 
 
 def matvec(m: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ from agents.controllers.gains import CascadedGains
 from agents.controllers.position import PositionController
 from multirotor_gym.control.allocation import ControlAllocator, RotorSpeedController
 from multirotor_gym.physics.models import DEFAULT_MODEL
+from multirotor_gym.physics.state import POSITION, RATES, ROTOR_SPEED, VELOCITY
 from multirotor_gym.vehicles import get_vehicle
 from multirotor_gym.vehicles.spec import VehicleSpec
 
@@ -114,9 +115,9 @@ class CascadedController:
         x, batch = as_batch_state(state, n)
         bsz = x.shape[0]
         R = rotation(x)
-        v_body = x[:, 3:6]
-        omega = x[:, 10:13]
-        speed = x[:, 13:]
+        v_body = x[:, VELOCITY]
+        omega = x[:, RATES]
+        speed = x[:, ROTOR_SPEED]
         vel = matvec(R, v_body)  # world NED velocity
         v_air = v_body if wind is None else v_body - rmatvec(R, broadcast_rows(wind, bsz, 3, "wind"))
 
@@ -128,7 +129,7 @@ class CascadedController:
         ref_acc = np.nan_to_num(ref_acc)
 
         # 1. Outer loop: thrust vector in the world frame.
-        force, pinfo = self.position(x[:, 0:3], vel, R, speed, v_air, ref_pos, ref_vel, ref_acc)
+        force, pinfo = self.position(x[:, POSITION], vel, R, speed, v_air, ref_pos, ref_vel, ref_acc)
 
         # 2. Desired attitude from the thrust direction and the heading.
         yaw = broadcast_rows(reference.get("yaw", np.nan), bsz, None, "yaw")

@@ -49,21 +49,7 @@ import math
 import numpy as np
 
 from agents.controllers.cascaded import CascadedController
-
-
-def _quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """Hamilton products p * q of quaternions (B, 4), scalar first."""
-    pw, px, py, pz = p.T
-    qw, qx, qy, qz = q.T
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+from multirotor_gym.physics.state import N_BODY, POSITION, QUATERNION, RATES, ROTOR_SPEED, VELOCITY, quat_multiply
 
 
 def rotation_quaternion(rotvec: np.ndarray) -> np.ndarray:
@@ -129,12 +115,12 @@ class ControllerPolicy:
         if sigma == 0.0 and self.attitude_noise == 0.0:
             return x
         rng = self.rng
-        b, n = x.shape[0], x.shape[1] - 13
-        x[:, 0:6] += sigma * rng.standard_normal((b, 6))  # position [m], body velocity [m/s]
-        q = _quat_multiply(x[:, 6:10], rotation_quaternion(self.attitude_noise * rng.standard_normal((b, 3))))
-        x[:, 6:10] = q / np.linalg.norm(q, axis=-1, keepdims=True)
-        x[:, 10:13] += sigma * rng.standard_normal((b, 3))  # body rates [rad/s]
-        x[:, 13:] = np.maximum(x[:, 13:] + sigma * hover_speed * rng.standard_normal((b, n)), 0.0)
+        b, n = x.shape[0], x.shape[1] - N_BODY
+        x[:, POSITION.start : VELOCITY.stop] += sigma * rng.standard_normal((b, 6))  # position [m], body velocity [m/s]
+        q = quat_multiply(x[:, QUATERNION], rotation_quaternion(self.attitude_noise * rng.standard_normal((b, 3))))
+        x[:, QUATERNION] = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        x[:, RATES] += sigma * rng.standard_normal((b, 3))  # body rates [rad/s]
+        x[:, ROTOR_SPEED] = np.maximum(x[:, ROTOR_SPEED] + sigma * hover_speed * rng.standard_normal((b, n)), 0.0)
         return x
 
     def _hover_speed(self, base) -> float:

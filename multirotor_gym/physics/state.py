@@ -73,6 +73,24 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     )
 
 
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product p * q of quaternions (..., 4), scalar first, leading axes
+    broadcast: the rotation q followed by p (frames: body -> world composes as
+    q_world_body = q_world_mid * q_mid_body). Standard rigid-body kinematics; the
+    paper states no attitude parametrisation."""
+    pw, px, py, pz = np.moveaxis(np.asarray(p, dtype=np.float64), -1, 0)
+    qw, qx, qy, qz = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
+    return np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+
+
 def euler_to_quat(roll, pitch, yaw) -> np.ndarray:
     """Quaternion of Z-Y-X (yaw, pitch, roll) Euler angles [rad], aerospace convention."""
     roll, pitch, yaw = (np.asarray(a, dtype=np.float64) for a in (roll, pitch, yaw))

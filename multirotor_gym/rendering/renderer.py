@@ -39,7 +39,7 @@ from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D  # noqa: F401
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from multirotor_gym.physics.state import N_BODY, QUATERNION, quat_to_rotation
+from multirotor_gym.physics.state import N_BODY, POSITION, QUATERNION, quat_to_rotation
 
 __all__ = ["CAMERAS", "CCW_COLOR", "CW_COLOR", "HumanWindow", "MultirotorRenderer"]
 
@@ -311,7 +311,7 @@ class MultirotorRenderer:
         trl = None if trail is None else _as_points("trail", trail)
         ref = None if reference is None else _as_points("reference", reference)
 
-        pos = state[0:3]
+        pos = state[POSITION]
         q = state[QUATERNION]
         R = quat_to_rotation(q / np.linalg.norm(q))  # body -> world (NED)
 
