@@ -91,6 +91,25 @@ def test_hover_margin_matches_the_simulator(name, model):
     assert np.all(dx_low[13:] < 0)
 
 
+def test_hover_inflow_is_eq_9_and_the_one_the_parameter_rows_use():
+    """nu0 of Eq. 9: momentum theory's hover thrust 2 rho A nu0^2 equals the weight,
+    batched over arrays; `VehicleSpec.nu0` and the packed parameter row (and the
+    randomized rows' recomputation) give the same number to the bit."""
+    from multirotor_gym.physics.params import PARAMETERS, params_of
+    from multirotor_gym.physics.params import hover_inflow as row_hover_inflow
+    from multirotor_gym.vehicles.validation import hover_inflow
+
+    rng = np.random.default_rng(5)
+    weight, rho, area = rng.uniform(1.0, 100.0, 40), rng.uniform(0.9, 1.3, 40), rng.uniform(0.05, 2.0, 40)
+    nu0 = hover_inflow(weight, rho, area)
+    np.testing.assert_allclose(2.0 * rho * area * nu0**2, weight, rtol=1e-14)
+    np.testing.assert_array_equal(row_hover_inflow(weight, rho, area), nu0)
+    for name in list_vehicles():
+        spec = get_vehicle(name)
+        assert spec.nu0 == hover_inflow(spec.weight, spec.air_density, spec.disk_area)
+        assert params_of(spec)[PARAMETERS.start("nu0")] == spec.nu0
+
+
 def test_quad_x_numbers_from_the_notes():
     spec = get_vehicle("quad_x")
     assert spec.rotor_radius == pytest.approx(7 * 0.0254)

@@ -199,7 +199,7 @@ class VehicleSpec:
     @property
     def nu0(self) -> float:
         """Hover induced inflow nu0 = sqrt(m g / (2 rho A_r)) [m/s] (Eq. 9)."""
-        return math.sqrt(self.mass * self.gravity / (2.0 * self.air_density * self.disk_area))
+        return float(V.hover_inflow(self.mass * self.gravity, self.air_density, self.disk_area))
 
     @property
     def weight(self) -> float:

@@ -186,6 +186,14 @@ def check_layout(positions: np.ndarray, sigma: np.ndarray) -> None:
         )
 
 
+def hover_inflow(weight, air_density, disk_area):
+    """Hover induced inflow nu0 = sqrt(W / (2 rho A)) [m/s] (Eq. 9), W = m g the weight
+    [N], rho the air density [kg/m^3] and A the total disk area [m^2]; numbers or arrays
+    (broadcast). The one implementation: `VehicleSpec.nu0` and the packed (and
+    randomized) parameter rows use it."""
+    return np.sqrt(weight / (2.0 * air_density * disk_area))
+
+
 def steady_rotor_speed(
     voltage: float,
     *,
