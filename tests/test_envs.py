@@ -10,6 +10,7 @@ import pytest
 
 import multirotor_gym
 from multirotor_gym.envs import ENV_IDS
+from multirotor_gym.physics.state import quat_multiply
 
 IDS = list(ENV_IDS)
 VEHICLES = ["quad_x", "quad_plus", "hex"]
@@ -436,8 +437,6 @@ def test_heading_frame_makes_hover_yaw_invariant():
     """Two flights that differ only by a turn of everything (vehicle about the target,
     yaw reference) about the vertical: the physics keeps them turned copies of each
     other, so heading-frame observations agree step by step; world-frame ones do not."""
-    from multirotor_gym.envs.core import _quat_mul
-
     observations = {}
     for frame in ("world", "heading"):
         venv = gym.make_vec(
@@ -449,8 +448,8 @@ def test_heading_frame_makes_hover_yaw_invariant():
         angle = 2.0
         state = sim.state[0].copy()
         state[0:3] = task.target[0] + _rz(angle) @ (state[0:3] - task.target[0])
-        yaw_quat = np.array([[np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)]])
-        state[6:10] = _quat_mul(yaw_quat, state[None, 6:10])[0]  # body velocity, rates, rotors unchanged
+        yaw_quat = np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
+        state[6:10] = quat_multiply(yaw_quat, state[6:10])  # body velocity, rates, rotors unchanged
         sim.state[1] = state
         sim.update_derived()
         task.yaw_ref[1] = task.yaw_ref[0] + angle
