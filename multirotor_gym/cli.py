@@ -410,7 +410,14 @@ def _record(config, model, normalize_obs, args) -> None:
     import gymnasium as gym
     import numpy as np
 
-    env = gym.make(config.env_id, render_mode="rgb_array" if args.video else None, **config.env_kwargs)
+    from multirotor_gym.envs.options import episode_steps
+
+    env = gym.make(
+        config.env_id,
+        render_mode="rgb_array" if args.video else None,
+        max_episode_steps=episode_steps(config.env_id, **config.env_kwargs),
+        **config.env_kwargs,
+    )
     if args.video:
         env = gym.wrappers.RecordVideo(env, args.video, episode_trigger=lambda i: i == 0, disable_logger=True)
     obs, _ = env.reset(seed=args.seed)

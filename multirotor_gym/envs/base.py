@@ -1,27 +1,10 @@
 """`MultirotorEnv`: the single Gymnasium environment, a batch of one `EpisodeBatch`.
 
 Subclasses bind a `Task` (one env id per file: hover.py, waypoint.py, ...).
-Common keyword arguments of every env:
-
-* ``vehicle``: preset name ("quad_x", "quad_plus", "hex", ...), `VehicleSpec` or TOML path.
-* ``model``: "model1" (default), "model2", "model3".
-* ``wind``: None, a `multirotor_gym.wind` model (the env steps its own copy, so one
-  instance can configure several envs), a constant speed [m/s] or a severity
-  ("light", "moderate", "severe").
-* ``control_hz`` (100, in [1, 1000]), ``physics_hz`` (500, in [50, 20000], an integer
-  multiple of control_hz), ``episode_seconds`` (task default; one control step to 3600 s).
-* ``randomize``: domain randomization, see `multirotor_gym.envs.randomization`.
-* ``obs_noise``: std of Gaussian noise added to every observation entry (in [0, 1]),
-  drawn from each env's own stream (a vector env matches single envs).
-* ``observation_frame``: "world" (default) or "heading" (world vectors turned by
-  the current yaw; see `multirotor_gym.envs.core`).
-* ``error_integral``: None or 0 (off, the default) or the time constant [s, <= 100] of a leaky integral
-  of the position error appended to the observation (see `multirotor_gym.envs.core`).
-* ``reward_weights``: a dict of overrides of `multirotor_gym.envs.core.DEFAULT_REWARD_WEIGHTS`
-  (each finite, in [-1000, 1000]).
-* ``render_mode``: None, "rgb_array" or "human"; ``camera``: "chase" or "fixed";
-  ``render_size`` (480, in [16, 4096] pixels).
-* task options (see each task).
+Keyword arguments: the task's options (`multirotor_gym.envs.options`: the common
+`EnvOptions` and the task's own, listed in each env class's signature), plus
+``render_mode`` (None, "rgb_array" or "human"), ``camera`` ("chase" or "fixed") and
+``render_size`` (480, in [16, 4096] pixels).
 
 Every argument is checked at construction (ValueError naming it and its range), and a
 rejected `step` or `reset` call changes nothing (state, random streams, wrappers).
@@ -29,6 +12,7 @@ rejected `step` or `reset` call changes nothing (state, random streams, wrappers
 
 from __future__ import annotations
 
+import inspect
 import numbers
 from collections import deque
 from typing import Any
@@ -38,9 +22,15 @@ import numpy as np
 from gymnasium import spaces
 
 from multirotor_gym.envs.core import EpisodeBatch, Task
+from multirotor_gym.envs.options import env_signature, registered_steps
 
 TRAIL_LENGTH = 300
 CAMERAS = ("chase", "fixed")
+_RENDER_PARAMETERS = (
+    inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="str | None"),
+    inspect.Parameter("camera", inspect.Parameter.KEYWORD_ONLY, default="chase", annotation="str"),
+    inspect.Parameter("render_size", inspect.Parameter.KEYWORD_ONLY, default=480, annotation="int"),
+)
 
 
 class MultirotorEnv(gym.Env):
@@ -48,6 +38,11 @@ class MultirotorEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 30}
     task_class: type[Task] = Task
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # The options reach __init__ as **kwargs; the class's signature lists them (help, inspect).
+        super().__init_subclass__(**kwargs)
+        cls.__signature__ = env_signature(cls.task_class.options_class, *_RENDER_PARAMETERS)
 
     def __init__(
         self, render_mode: str | None = None, camera: str = "chase", render_size: int = 480, **kwargs: Any
@@ -80,6 +75,13 @@ class MultirotorEnv(gym.Env):
 
     # -- Gymnasium API -----------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        steps = int(self.batch.steps[0])
+        if not self._needs_reset and steps < self.batch.max_steps and steps == registered_steps(self.spec):
+            gym.logger.warn(
+                f"the episode was cut at the registered max_episode_steps={steps}, before its own length of "
+                f"{self.batch.max_steps} steps (episode_seconds): pass max_episode_steps={self.batch.max_steps} "
+                "to gym.make as well"
+            )
         super().reset(seed=seed)
         if seed is not None or self.batch.sim.random.generators[0] is not self.np_random:
             self.batch.sim.random.set_generator(0, self.np_random)

@@ -45,6 +45,7 @@ import numba as nb
 import numpy as np
 
 from multirotor_gym.envs.layout import DEFAULT_REWARD_WEIGHTS, KERNEL_TERMS, observation_layout
+from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
 from multirotor_gym.layout import Field, Layout
 from multirotor_gym.physics.state import N_BODY
@@ -335,20 +336,22 @@ class Task:
     #: An episode succeeds when it does not crash and `success` holds at every step
     #: of its final window of this many seconds (0: at the final step).
     success_window = 2.0
-    episode_seconds = math.inf  # set by EpisodeBatch
-    observation_frame = "world"  # set by EpisodeBatch
     reward_weights: dict[str, float] = {}
+    #: The env's keyword arguments: the common `EnvOptions` plus the task's own fields.
+    options_class: type[EnvOptions] = EnvOptions
 
     @classmethod
-    def prepare_options(cls, options: dict[str, Any]) -> dict[str, Any]:
-        """Adjust the env keyword arguments before anything is built (e.g. a task's
-        default wind). Returns the arguments to use."""
-        return options
+    def wind_of(cls, options: EnvOptions):
+        """The wind argument the simulation gets (a task may supply a default)."""
+        return options.wind
 
-    def __init__(self, sim: BatchedSimulation, **options: Any) -> None:
-        if options:
-            raise TypeError(f"{type(self).__name__} got unknown option(s) {sorted(options)}")
+    def __init__(self, sim: BatchedSimulation, options: EnvOptions, episode_seconds: float) -> None:
+        """``options``: the env's options (an instance of `options_class`);
+        ``episode_seconds``: the episode length in whole control steps [s]."""
         self.sim = sim
+        self.options = options
+        self.observation_frame = options.observation_frame
+        self.episode_seconds = episode_seconds
         B = sim.num_envs
         self.target = np.zeros((B, 3))
         self.velocity_ref = np.zeros((B, 3))
@@ -427,28 +430,25 @@ class Task:
 class EpisodeBatch:
     """B episodes of one task: the engine behind both env classes."""
 
-    def __init__(self, task_class: type[Task], num_envs: int = 1, **kwargs: Any) -> None:
-        self._build(task_class, num_envs, **task_class.prepare_options(dict(kwargs)))
-
-    def _build(
-        self,
-        task_class: type[Task],
-        num_envs: int,
-        *,
-        vehicle="quad_x",
-        model: str = "model1",
-        wind=None,
-        control_hz: float = 100.0,
-        physics_hz: float = 500.0,
-        episode_seconds: float | None = None,
-        randomize=None,
-        obs_noise: float = 0.0,
-        observation_frame: str = "world",
-        reward_weights: dict[str, float] | None = None,
-        error_integral: float | None = None,
-        **task_options: Any,
+    def __init__(
+        self, task_class: type[Task], num_envs: int = 1, options: EnvOptions | None = None, **kwargs: Any
     ) -> None:
+        """``options`` (an instance of ``task_class.options_class``) or the same as
+        keyword arguments (TypeError for an unknown name)."""
+        if options is None:
+            options = task_class.options_class.from_kwargs(kwargs)
+        elif kwargs or not isinstance(options, task_class.options_class):
+            raise TypeError(f"pass options as one {task_class.options_class.__name__} or as keyword arguments")
+        self.options = options
+        self._build(task_class, num_envs, options)
+
+    def _build(self, task_class: type[Task], num_envs: int, options: EnvOptions) -> None:
         from multirotor_gym.wind import make_wind
+
+        o = options
+        control_hz, physics_hz, episode_seconds, obs_noise = o.control_hz, o.physics_hz, o.episode_seconds, o.obs_noise
+        observation_frame, error_integral, reward_weights = o.observation_frame, o.error_integral, o.reward_weights
+        wind = task_class.wind_of(o)
 
         # Every argument is checked before anything is built (one line naming the
         # field and its allowed range); the vehicle and the task options are checked
@@ -483,11 +483,9 @@ class EpisodeBatch:
             weights[key] = check_number(f"reward weight {key!r}", value, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
-        self.sim = BatchedSimulation(vehicle, num_envs, model, control_hz, physics_hz, wind_model, randomize)
-        self.task = task_class(self.sim, **task_options)
-        self.task.observation_frame = observation_frame
+        self.sim = BatchedSimulation(o.vehicle, num_envs, o.model, control_hz, physics_hz, wind_model, o.randomize)
         self.max_steps = max(1, int(round(seconds * control_hz)))
-        self.task.episode_seconds = self.max_steps * self.sim.control_dt
+        self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
         self.obs_noise = obs_noise
         self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         self.weights = weights

@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, check_number
+from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.layout import Field
 from multirotor_gym.physics.state import euler_to_quat
@@ -40,6 +42,23 @@ HEADING_TOLERANCE = math.radians(10.0)
 #: The airspeed penalty's cap [m/s]: 0.5 * 10 with the common terms' worst (-2.15)
 #: and the alive bonus leaves every step survived at -6.15 or above, the crash step at -9 or below.
 AIRSPEED_ERROR_CAP = 10.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ForwardFlightOptions(EnvOptions):
+    """ForwardFlight-v0's options: the common `EnvOptions` and
+
+    Attributes:
+        min_airspeed: lowest commanded airspeed [m/s], in [0, 18].
+        max_airspeed: highest commanded airspeed [m/s], in [min_airspeed, 18].
+        command_period: a new (airspeed, heading) command every this many seconds, in (0, 3600].
+    """
+
+    min_airspeed: float = 0.0
+    max_airspeed: float = MAX_TRIM_AIRSPEED
+    command_period: float = 5.0
+
+
 _TRIM_TABLES: dict[str, tuple[np.ndarray, ...]] = {}
 
 
@@ -73,15 +92,11 @@ class ForwardFlightTask(Task):
     task_reward_terms = (Field("airspeed", 1, "penalty", "weight * min(|air-velocity error|, 10 m/s)"),)
     reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
 
-    def __init__(
-        self,
-        sim,
-        min_airspeed: float = 0.0,
-        max_airspeed: float = MAX_TRIM_AIRSPEED,
-        command_period: float = 5.0,
-        **options,
-    ):
-        super().__init__(sim, **options)
+    options_class = ForwardFlightOptions
+
+    def __init__(self, sim, options: ForwardFlightOptions, episode_seconds: float) -> None:
+        super().__init__(sim, options, episode_seconds)
+        min_airspeed, max_airspeed, command_period = options.min_airspeed, options.max_airspeed, options.command_period
         lo = check_number("min_airspeed", min_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
         hi = check_number("max_airspeed", max_airspeed, 0.0, MAX_TRIM_AIRSPEED, "m/s")
         if lo > hi:

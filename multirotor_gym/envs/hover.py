@@ -29,14 +29,37 @@ under 0.1 rad/s (and never holds the commanded heading) passed.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, initial_state_near_hover
+from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.physics.state import quat_to_euler
 
 HOVER_ALTITUDE = 10.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class HoverOptions(EnvOptions):
+    """Hover-v0's options: the common `EnvOptions` and
+
+    Attributes:
+        start_radius: the start lies within this distance of the target [m], in [0, 10].
+        tilt_max_deg: largest initial tilt [deg], in [0, 90].
+        rate_max: largest initial body rate per axis [rad/s], in [0, 10].
+        speed_max: largest initial velocity per axis [m/s], in [0, 10].
+        yaw_target: heading reference, a world heading in [-pi, pi] rad (0: north) or
+            "start" (hold the episode's start heading).
+    """
+
+    start_radius: float = 2.0
+    tilt_max_deg: float = 45.0
+    rate_max: float = 1.0
+    speed_max: float = 1.0
+    yaw_target: float | str = 0.0
 
 
 class HoverTask(Task):
@@ -44,17 +67,12 @@ class HoverTask(Task):
     default_episode_seconds = 10.0
     reward_weights = {"precision": 2.0, "rate": 0.05, "heading": 0.3}
 
-    def __init__(
-        self,
-        sim,
-        start_radius: float = 2.0,
-        tilt_max_deg: float = 45.0,
-        rate_max: float = 1.0,
-        speed_max: float = 1.0,
-        yaw_target: float | str = 0.0,
-        **options,
-    ) -> None:
-        super().__init__(sim, **options)
+    options_class = HoverOptions
+
+    def __init__(self, sim, options: HoverOptions, episode_seconds: float) -> None:
+        super().__init__(sim, options, episode_seconds)
+        yaw_target, start_radius, tilt_max_deg = options.yaw_target, options.start_radius, options.tilt_max_deg
+        rate_max, speed_max = options.rate_max, options.speed_max
         if not (yaw_target == "start" or (isinstance(yaw_target, (int, float)) and abs(yaw_target) <= np.pi)):
             raise ValueError(f"yaw_target must be 'start' or a heading in [-pi, pi] rad, got {yaw_target!r}")
         self.yaw_target = yaw_target

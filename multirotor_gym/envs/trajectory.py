@@ -22,10 +22,13 @@ term) for the last 2 s.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, initial_state_near_hover
+from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.layout import Field
 
@@ -33,6 +36,17 @@ PATHS = ("circle", "lemniscate", "random", "mixed")
 PREVIEW = np.array([0.5, 1.0, 1.5])
 TERMS = 3
 CENTRE = np.array([0.0, 0.0, -10.0])
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrajectoryOptions(EnvOptions):
+    """Trajectory-v0's options: the common `EnvOptions` and
+
+    Attributes:
+        path: "circle", "lemniscate", "random" (sums of sines) or "mixed" (one of the three per episode).
+    """
+
+    path: str = "mixed"
 
 
 class TrajectoryTask(Task):
@@ -48,8 +62,11 @@ class TrajectoryTask(Task):
         Field("reference_velocity", 3, "m/s", "reference velocity now (world NED, or the heading frame)"),
     )
 
-    def __init__(self, sim, path: str = "mixed", **options):
-        super().__init__(sim, **options)
+    options_class = TrajectoryOptions
+
+    def __init__(self, sim, options: TrajectoryOptions, episode_seconds: float) -> None:
+        super().__init__(sim, options, episode_seconds)
+        path = options.path
         if path not in PATHS:
             raise ValueError(f"unknown path {path!r}; valid: {list(PATHS)}")
         self.path = path

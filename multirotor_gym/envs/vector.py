@@ -10,14 +10,17 @@ with ``seed=s + i``, so trajectories agree env by env.
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from multirotor_gym.envs.core import EpisodeBatch, Task
+from multirotor_gym.envs.options import env_signature
 
 
 def check_seed(seed, name: str) -> int:
@@ -32,10 +35,38 @@ class MultirotorVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP}
     task_class: type[Task] = Task
 
-    def __init__(self, num_envs: int = 1, render_mode: str | None = None, **kwargs: Any) -> None:
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.__signature__ = env_signature(
+            cls.task_class.options_class,
+            inspect.Parameter("num_envs", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=1, annotation="int"),
+            inspect.Parameter("render_mode", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="str | None"),
+            inspect.Parameter(
+                "max_episode_steps", inspect.Parameter.KEYWORD_ONLY, default=None, annotation="int | None"
+            ),
+        )
+
+    def __init__(
+        self, num_envs: int = 1, render_mode: str | None = None, max_episode_steps: int | None = None, **kwargs: Any
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, (int, np.integer))
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be None or an integer >= 1, got {max_episode_steps!r}")
         self.batch = EpisodeBatch(self.task_class, num_envs, **kwargs)
+        if max_episode_steps is not None and max_episode_steps < self.batch.max_steps:
+            # Gymnasium's time limit (make_vec passes the registered one): episodes end
+            # there, as a TimeLimit would end the single env's.
+            gym.logger.warn(
+                f"episodes end at max_episode_steps={max_episode_steps}, before their own length of "
+                f"{self.batch.max_steps} steps (episode_seconds, control_hz): pass "
+                f"max_episode_steps={self.batch.max_steps} to run them whole"
+            )
+            self.batch.max_steps = int(max_episode_steps)
         self.num_envs = self.batch.sim.num_envs
         self.render_mode = render_mode
         n = self.batch.num_rotors

@@ -27,13 +27,31 @@ last with the heading within 5 deg of the heading reference (north, the yaw of
 from __future__ import annotations
 
 import numbers
+from dataclasses import dataclass
 
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.core import Task, check_number, initial_state_near_hover
+from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.layout import Field
+
+
+@dataclass(frozen=True, kw_only=True)
+class WaypointOptions(EnvOptions):
+    """Waypoint-v0's options: the common `EnvOptions` and
+
+    Attributes:
+        num_waypoints: waypoints in the course, an integer in [1, 50].
+        lookahead: waypoints after the current one in the observation, an integer in [0, 10].
+        reach_radius: a waypoint counts as reached within this distance [m], in [0.05, 5].
+    """
+
+    num_waypoints: int = 4
+    lookahead: int = 2
+    reach_radius: float = 0.3
+
 
 #: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
 PROGRESS_LOSS_CAP = 0.5
@@ -60,8 +78,11 @@ class WaypointTask(Task):
         Field("waypoint", 1, "bonus", "-weight each time a waypoint is reached"),
     )
 
-    def __init__(self, sim, num_waypoints: int = 4, lookahead: int = 2, reach_radius: float = 0.3, **options):
-        super().__init__(sim, **options)
+    options_class = WaypointOptions
+
+    def __init__(self, sim, options: WaypointOptions, episode_seconds: float) -> None:
+        super().__init__(sim, options, episode_seconds)
+        num_waypoints, lookahead, reach_radius = options.num_waypoints, options.lookahead, options.reach_radius
         if (
             isinstance(num_waypoints, bool)
             or not isinstance(num_waypoints, numbers.Integral)

@@ -15,24 +15,37 @@ box is not a fair test under turbulence: the cascaded baseline, which holds
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from multirotor_gym.envs.base import MultirotorEnv
-from multirotor_gym.envs.hover import HoverTask
+from multirotor_gym.envs.hover import HoverOptions, HoverTask
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 
 SEVERITIES = ("light", "moderate", "severe")
 
 
+@dataclass(frozen=True, kw_only=True)
+class WindHoverOptions(HoverOptions):
+    """WindHover-v0's options: Hover-v0's and
+
+    Attributes:
+        severity: "light", "moderate" (default) or "severe": the composite wind used
+            when ``wind`` is None.
+    """
+
+    severity: str = "moderate"
+
+
 class WindHoverTask(HoverTask):
     name = "WindHover"
 
+    options_class = WindHoverOptions
+
     @classmethod
-    def prepare_options(cls, options):
-        severity = options.pop("severity", "moderate")
-        if severity not in SEVERITIES:
-            raise ValueError(f"unknown severity {severity!r}; valid: {list(SEVERITIES)}")
-        if options.get("wind") is None:
-            options["wind"] = severity
-        return options
+    def wind_of(cls, options):
+        if options.severity not in SEVERITIES:
+            raise ValueError(f"unknown severity {options.severity!r}; valid: {list(SEVERITIES)}")
+        return options.severity if options.wind is None else options.wind
 
     def success(self, error, rate):
         return (error < 0.5) & self.heading_held()

@@ -77,7 +77,9 @@ def run_episodes(
     import gymnasium as gym
 
     import multirotor_gym  # noqa: F401
+    from multirotor_gym.envs.options import episode_steps
 
+    env_kwargs.setdefault("max_episode_steps", episode_steps(env_id, **env_kwargs))
     venv = gym.make_vec(env_id, num_envs=episodes, vectorization_mode="vector_entry_point", **env_kwargs)
     obs, _ = venv.reset(seed=seed)
     dt = venv.unwrapped.batch.sim.control_dt

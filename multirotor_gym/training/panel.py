@@ -63,7 +63,6 @@ the baseline's attitude loop and show up as body-rate jitter).
 
 from __future__ import annotations
 
-import inspect
 import json
 import math
 import time
@@ -160,35 +159,22 @@ def panel_conditions(env_id: str, env_kwargs: dict[str, Any] | None = None) -> l
 
 
 def _defaults() -> dict[str, Any]:
-    """The env's keyword defaults (`EpisodeBatch._build`)."""
-    from multirotor_gym.envs.core import EpisodeBatch
+    """The common env options' defaults (`multirotor_gym.envs.options.EnvOptions`)."""
+    from multirotor_gym.envs.options import EnvOptions
 
-    return {
-        name: p.default
-        for name, p in inspect.signature(EpisodeBatch._build).parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY
-    }
+    return EnvOptions.defaults()
 
 
 def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """``env_kwargs`` as the env will use them, for comparing conditions: the task's
-    `prepare_options` applied, defaults filled in, the vehicle as a `VehicleSpec`,
+    default wind applied, defaults filled in, the vehicle as a `VehicleSpec`,
     randomize as a `Randomization`, the episode length in control steps."""
     from multirotor_gym import get_vehicle
     from multirotor_gym.envs.randomization import Randomization
 
     task = task_class(env_id)
-    out = {
-        "vehicle": "quad_x",
-        "randomize": None,
-        "wind": None,
-        "episode_seconds": None,
-        "control_hz": 100.0,
-        "obs_noise": 0.0,
-        "model": "model1",
-        **_defaults(),
-        **task.prepare_options(dict(env_kwargs)),
-    }
+    out = {**task.options_class.defaults(), **env_kwargs}
+    out["wind"] = task.wind_of(task.options_class.from_kwargs(out))
     out["vehicle"] = get_vehicle(out["vehicle"])
     out["randomize"] = Randomization.from_arg(out["randomize"])
     if isinstance(out["wind"], str) and out["wind"] == "none":

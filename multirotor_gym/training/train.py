@@ -172,9 +172,11 @@ def make_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None):
     """SB3 VecEnv (monitored) for ``config``'s task, seeded env by env from ``seed``."""
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from multirotor_gym.envs.options import episode_steps
     from multirotor_gym.sb3 import SB3VecEnv
 
-    return VecMonitor(SB3VecEnv(config.env_id, num_envs=n_envs or config.n_envs, seed=seed, **config.env_kwargs))
+    kwargs = {"max_episode_steps": episode_steps(config.env_id, **config.env_kwargs), **config.env_kwargs}
+    return VecMonitor(SB3VecEnv(config.env_id, num_envs=n_envs or config.n_envs, seed=seed, **kwargs))
 
 
 def _checked_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None, where: str | None = None):

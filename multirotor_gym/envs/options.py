@@ -1,0 +1,110 @@
+"""The envs' keyword arguments, typed and documented: `EnvOptions` holds the ones
+every env takes, and each task extends it with its own (`HoverOptions`, ...).
+
+``gym.make(id, **kwargs)`` and the env classes build the task's options class from
+their keyword arguments; the registered ids carry the defaults in
+``gym.spec(id).kwargs``, and each env class's signature (``help``,
+``inspect.signature``) lists every option. Values are checked when the env is
+built (`multirotor_gym.envs.core.EpisodeBatch`, the vehicle, wind and task
+constructors): one line naming the field and its allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import os
+from dataclasses import dataclass
+from typing import Any
+
+from multirotor_gym.envs.randomization import Randomization
+from multirotor_gym.vehicles.spec import VehicleSpec
+from multirotor_gym.wind.base import WindModel
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnvOptions:
+    """Options of every env.
+
+    Attributes:
+        vehicle: preset name ("quad_x", "quad_plus", "hex", ...), a `VehicleSpec` or a TOML path.
+        model: "model1" (default), "model2" or "model3" (the paper's simplifications).
+        wind: None, a `multirotor_gym.wind` model (the env steps its own copy), a constant
+            speed [m/s] or a severity ("light", "moderate", "severe").
+        control_hz: control (action) rate [Hz], in [1, 1000].
+        physics_hz: RK4 rate [Hz], in [50, 20000], an integer multiple of ``control_hz``.
+        episode_seconds: episode length [s] (None: the task's default), one control step to 3600 s.
+            Through ``gym.make`` a longer episode also needs ``max_episode_steps`` (Gymnasium's
+            TimeLimit uses the registered default otherwise).
+        randomize: domain randomization (`multirotor_gym.envs.randomization.Randomization`,
+            a fraction for every group, a dict per group, True for the default, None off).
+        obs_noise: std of Gaussian noise on every observation entry, in [0, 1].
+        observation_frame: "world" or "heading" (world vectors turned by the current yaw).
+        reward_weights: overrides of the reward weights {term: weight}, each in [-1000, 1000].
+        error_integral: None or 0 (off), or the time constant [s, <= 100] of a leaky integral of
+            the position error appended to the observation.
+    """
+
+    vehicle: str | VehicleSpec | os.PathLike = "quad_x"
+    model: str = "model1"
+    wind: WindModel | float | str | None = None
+    control_hz: float = 100.0
+    physics_hz: float = 500.0
+    episode_seconds: float | None = None
+    randomize: Randomization | float | dict | bool | None = None
+    obs_noise: float = 0.0
+    observation_frame: str = "world"
+    reward_weights: dict[str, float] | None = None
+    error_integral: float | None = None
+
+    @classmethod
+    def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvOptions:
+        """The options of ``kwargs``; TypeError naming every unknown keyword and the valid ones."""
+        names = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(kwargs) - set(names))
+        if unknown:
+            raise TypeError(f"unknown option(s) {unknown} for {cls.__name__}; valid: {names}")
+        return cls(**kwargs)
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """{name: default} of every option (what the registered ids carry)."""
+        return {f.name: f.default for f in dataclasses.fields(cls)}
+
+    @classmethod
+    def parameters(cls) -> list[inspect.Parameter]:
+        """The options as keyword-only parameters, for the env classes' signatures."""
+        hints = {f.name: f.type for f in dataclasses.fields(cls)}
+        return [
+            inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=value, annotation=hints[name])
+            for name, value in cls.defaults().items()
+        ]
+
+
+def env_signature(options_class: type[EnvOptions], *leading: inspect.Parameter) -> inspect.Signature:
+    """The signature of an env class over ``options_class``: ``leading`` parameters
+    (num_envs, render_mode, ...) then every option, keyword-only."""
+    return inspect.Signature([*leading, *options_class.parameters()])
+
+
+def registered_steps(spec) -> int | None:
+    """The ``max_episode_steps`` registered for ``spec``'s id (None if none or unregistered)."""
+    import gymnasium as gym
+
+    if spec is None or spec.id not in gym.registry:
+        return None
+    return gym.registry[spec.id].max_episode_steps
+
+
+def episode_steps(env_id: str, **kwargs: Any) -> int:
+    """Control steps in an episode of ``env_id`` made with ``kwargs`` (its
+    ``episode_seconds`` or the task's default, at its ``control_hz``): the
+    ``max_episode_steps`` to pass to ``gym.make``/``gym.make_vec`` with options that
+    change the episode length (the registered one is the default length)."""
+    from multirotor_gym.training.evaluate import task_class
+
+    task = task_class(env_id)
+    hz = kwargs.get("control_hz", task.options_class.control_hz)
+    seconds = kwargs.get("episode_seconds")
+    seconds = task.default_episode_seconds if seconds is None else seconds
+    return max(1, int(round(float(seconds) * float(hz))))
