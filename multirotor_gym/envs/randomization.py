@@ -13,7 +13,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from multirotor_gym.physics.params import PARAMETERS, hover_inflow
+from multirotor_gym.physics.params import PARAMETERS
+from multirotor_gym.vehicles.validation import hover_inflow
 
 
 @dataclass(frozen=True)

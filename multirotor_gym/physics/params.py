@@ -16,6 +16,7 @@ from multirotor_gym.layout import Field, Layout
 from multirotor_gym.physics.models import airframe_active, coefficient_mask
 from multirotor_gym.vehicles.coefficients import COEFFICIENT_NAMES
 from multirotor_gym.vehicles.spec import VehicleSpec
+from multirotor_gym.vehicles.validation import hover_inflow  # noqa: F401  (re-exported: Eq. 9 for parameter rows)
 
 #: The parameter row, declared once: the kernels' offsets below, `pack_params` and
 #: the documentation are derived from it. ``N`` is the rotor count.
@@ -76,12 +77,6 @@ ROTORS = PARAMETERS.start("rotor_x")  # then y(N), z(N), sigma(N), each N entrie
 
 #: Index of each coefficient inside a parameter row.
 COEF_INDEX: dict[str, int] = {name: COEF + i for i, name in enumerate(COEFFICIENT_NAMES)}
-
-
-def hover_inflow(weight, air_density, disk_area):
-    """Hover induced inflow nu0 = sqrt(W / (2 rho A)) [m/s] (Eq. 9), W = m g the
-    weight [N] and A the total disk area [m^2]; works on arrays."""
-    return np.sqrt(weight / (2.0 * air_density * disk_area))
 
 
 def refresh_stale_kernels(namespace: dict, compiled_stamp, stamp: tuple) -> bool:
