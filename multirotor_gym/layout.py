@@ -106,17 +106,17 @@ class Layout:
             out[self.slice(f.name)] = values[f.name]
         return out
 
-    def markdown(self, columns: tuple[str, ...] = ("field", "size", "unit", "meaning")) -> str:
+    def markdown(self, columns: tuple[str, ...] = ("field", "size", "unit", "meaning"), offsets: bool = True) -> str:
         """A Markdown table of the fields, with each one's offset (an expression such
-        as ``35 + 2N`` after symbolic sizes)."""
-        header = ["offset", *columns]
+        as ``35 + 2N`` after symbolic sizes) unless ``offsets`` is False."""
+        header = ["offset", *columns] if offsets else list(columns)
         lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
         number, symbols = 0, {}  # the offset so far: number + sum of count * symbol
         for f in self.fields:
             terms = [str(number)] if number or not symbols else []
             terms += [f"{c if c > 1 else ''}{sym}" for sym, c in symbols.items()]
             cells = {"field": f"`{f.name}`", "size": str(f.size), "unit": f.unit, "meaning": f.meaning}
-            row = [" + ".join(terms), *(cells[c].replace("|", "\\|") for c in columns)]
+            row = ([" + ".join(terms)] if offsets else []) + [cells[c].replace("|", "\\|") for c in columns]
             lines.append("| " + " | ".join(row) + " |")
             if isinstance(f.size, int):
                 number += f.size

@@ -31,23 +31,15 @@ variable, then the automatic choice:
   and torch gets 1 thread (a single torch thread has no OpenMP threads to spin).
   The variables stay in ``os.environ``, so child processes inherit them.
 
-Why (``scripts/bench_train.py``, PPO Hover recipe, on a 2-core AMD EPYC VM shared
-with other work; the figures below come from windows with the rest of the machine
-idle, and still vary by about 20 % from run to run): the settings before this
-module (torch on 2 spinning threads, numba on its OpenMP layer) trained at
-17.3-22.6 k steps/s alone (median 20.4 k) and at 1.0-1.6 k steps/s (5-9 %) beside
-one busy process in another session: spinning threads held the core the busy
-process needed and every parallel region waited for them. The automatic choice
-(passive waiting, workqueue layer, numba and torch on both cores): 16.2-23.3 k
-alone (median 19.8 k, the same within the noise) and 14.3-17.9 k beside the busy
-process (72-102 % of alone in the same repeat). One torch thread was slower alone
-(13.8-20.0 k, median 17.7 k) and no faster beside the busy process (12.8-19.7 k).
-numba on 1 or 2 threads made no difference above the noise (the env is about
-10 % of the time, the PPO update about 80 %). The workqueue layer rather
-than OpenMP: its threads block instead of spinning whatever the environment
-says, it leaves torch's thread count alone (numba's OpenMP layer resets the
-OpenMP thread count it shares with torch when it starts) and it is fork-safe.
-It is not thread-safe: `multirotor_gym.physics.dynamics.step_inplace` runs one
+Why: spinning OpenMP threads (torch's and numba's OpenMP layer) hold a core that
+another process needs, and every parallel region then waits for them; passive
+waiting and the workqueue layer keep the training's speed beside a busy process
+and cost nothing measurable alone (``scripts/bench_train.py`` measures both; its
+figures, machine and command are in the documentation's benchmarks page). The
+workqueue layer rather than OpenMP: its threads block instead of spinning whatever
+the environment says, it leaves torch's thread count alone (numba's OpenMP layer
+resets the OpenMP thread count it shares with torch when it starts) and it is
+fork-safe. It is not thread-safe: `multirotor_gym.physics.dynamics.step_inplace` runs one
 parallel kernel at a time and gives a concurrent caller the serial kernel (the
 same result to the bit).
 """

@@ -13,13 +13,9 @@ Reward per step (weights in `DEFAULT_REWARD_WEIGHTS`, override with
 - 0.05 min(|v|, 5) - 0.1 (1 - cos tilt) - 0.3 (1 - cos(yaw - yaw_ref)) - 0.05 min(|omega|, 5)
 - 0.1 mean(delta action^2) - 0.01 min(P / P_hover, 5) + 1 [success condition
 below holds], with e the position error and P the electrical power from the
-motor model; -10 once on a crash. The precision weight 2 and the rate weight
-0.05 (against 1 and 0.1 in the common defaults) were the better of the settings
-tried with PPO (README, Training); with the heading-frame observation the
-success term took PPO from 47 % to 73-100 % success (seeds 0-2), most of the
-gain in episodes that had ended above the 0.1 rad/s rate limit. The heading
-weight 0.3 (0.1 in the common defaults) makes PPO hold the heading the success
-rule checks (README, Training, has the experiments).
+motor model; -10 once on a crash. The weights that differ from the common
+defaults (precision 2, rate 0.05, heading 0.3) were chosen by the PPO experiments
+of the documentation's experiment log (docs/experiments.md).
 Task block of the observation: empty.
 Success (evaluation): within 0.1 m of the target, body rates below 0.1 rad/s
 and heading within 5 deg of the heading reference, at every step of the last

@@ -103,7 +103,7 @@ def markdown(kind: str, env_id: str | None = None) -> str:
 
         return PARAMETERS.markdown()
     if kind == "info":
-        return INFO.markdown()
+        return INFO.markdown(offsets=False)  # dict keys: offsets would mean nothing
     task = _task_class(env_id) if env_id is not None else None
     if kind == "observation":
         if task is not None:

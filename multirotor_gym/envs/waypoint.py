@@ -15,10 +15,9 @@ waypoint, with the position and precision bonuses on the course left (distance
 to the current waypoint plus the legs after it) rather than on the distance to
 the current waypoint alone, plus ``progress`` (+10 per metre by which the course
 left shrank in the step; a step's loss is capped at 0.5 m, 50 m/s at 100 Hz) and
-``waypoint`` (+10 each time one is reached); the velocity weight is 0.02. With
-bonuses on the distance to the current waypoint, reaching one cost more bonus
-(the target jumps 3-5 m away) than it paid, and PPO learnt to hover 1.2 m short
-of the first waypoint.
+``waypoint`` (+10 each time one is reached); the velocity weight is 0.02. The
+bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
+away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
 last with the heading within 5 deg of the heading reference (north, the yaw of
 `reference()` and of the reward's heading term).

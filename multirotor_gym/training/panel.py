@@ -14,9 +14,7 @@ window, nothing here). From the command line::
 
 Seeds: ``--episodes`` episodes per row from ``--seed`` (default 100 from 100000,
 as ``evaluate``); pick seeds nobody tuned on to check a released policy. One
-progress line is printed as each condition finishes. A Hover row of 100
-episodes takes about 8 s on two busy cores (policy and baseline together; the
-3x row three times that), so a panel of 25 rows a few minutes.
+progress line is printed as each condition finishes.
 
 Conditions. Each is a set of env-keyword overrides applied on top of the
 *nominal* keyword arguments: the run's ``env_kwargs`` with ``randomize``,
