@@ -48,7 +48,7 @@ from multirotor_gym.envs.layout import DEFAULT_REWARD_WEIGHTS, KERNEL_TERMS, obs
 from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
 from multirotor_gym.layout import Field, Layout
-from multirotor_gym.physics.state import N_BODY
+from multirotor_gym.physics.state import N_BODY, quat_multiply
 
 MAX_RATE = 50.0  # rad/s: beyond this the episode is called diverged
 MAX_SPEED = 60.0  # m/s
@@ -718,7 +718,7 @@ def initial_state_near_hover(
     qy = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=1)
     s = np.sin(tilt / 2)
     qt = np.stack([np.cos(tilt / 2), s * np.cos(axis_angle), s * np.sin(axis_angle), 0 * tilt], axis=1)
-    quat = _quat_mul(qy, qt)
+    quat = quat_multiply(qy, qt)
     state = np.zeros((k, N_BODY + n))
     state[:, 0:3] = position
     state[:, 3:6] = rng.uniform(-speed_max, speed_max, (k, 3))
@@ -726,17 +726,3 @@ def initial_state_near_hover(
     state[:, 10:13] = rng.uniform(-rate_max, rate_max, (k, 3))
     state[:, N_BODY:] = sim.hover_speed * (1.0 + rng.uniform(-rotor_spread, rotor_spread, (k, n)))
     return state
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b.T
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=1,
-    )

@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from multirotor_gym.physics.params import PARAMETERS
+from multirotor_gym.physics.params import PARAMETERS, rotors_of
 from multirotor_gym.vehicles.validation import hover_inflow
 
 
@@ -73,7 +73,7 @@ class Randomization:
         def factor(frac: float, size: int | None = None):
             return rng.uniform(1.0 - frac, 1.0 + frac, size)
 
-        layout = PARAMETERS.sized(N=(len(out) - PARAMETERS.start("rotor_x")) // 4)
+        layout = PARAMETERS.sized(N=rotors_of(len(out)))
         mass, inertia_, inv_inertia = layout.slice("mass"), layout.slice("inertia"), layout.slice("inv_inertia")
         out[mass] *= factor(self.mass)
         inertia = out[inertia_].reshape(3, 3)

@@ -23,11 +23,12 @@ from multirotor_gym.physics import params as P
 from multirotor_gym.physics.dynamics import step_inplace
 from multirotor_gym.physics.kernels import motor_current, rotation
 from multirotor_gym.physics.models import check_model
-from multirotor_gym.physics.params import params_of, refresh_stale_kernels
+from multirotor_gym.physics.params import PARAMETERS, params_of, refresh_stale_kernels
 from multirotor_gym.physics.state import N_BODY
 from multirotor_gym.physics.trim import hover_speed_estimate
 from multirotor_gym.vehicles import get_vehicle
 from multirotor_gym.vehicles.spec import VehicleSpec
+from multirotor_gym.vehicles.validation import hover_inflow
 
 #: Allowed ranges of the env arguments (checked at construction).
 CONTROL_HZ_RANGE = (1.0, 1000.0)  # Hz
@@ -102,6 +103,21 @@ def _compiled_stamp():
 
 
 refresh_stale_kernels(globals(), _compiled_stamp, _STAMP)
+
+
+#: set_parameter: fields computed from others, and the allowed range of the rest
+#: (default [0, inf); _POSITIVE ones also > 0).
+_DERIVED = {"nu0": "mass", "inv_inertia": "inertia", "k_t": "k_v"}
+_PARAMETER_RANGES = {
+    "rotor_effectiveness": (0.0, 1.0),
+    "spin": (-1.0, 1.0),
+    "rotor_x": (-np.inf, np.inf),
+    "rotor_y": (-np.inf, np.inf),
+    "rotor_z": (-np.inf, np.inf),
+    "coefficients": (-np.inf, np.inf),
+    "inertia": (-np.inf, np.inf),
+}
+_POSITIVE = ("mass", "gravity", "air_density", "rotor_radius", "k_v", "R_m", "spin_inertia", "voltage_max")
 
 
 class BatchedSimulation:
@@ -182,6 +198,54 @@ class BatchedSimulation:
         self.wind_world[index] = 0.0
         self.voltage[index] = 0.0
         self.update_derived()
+
+    def set_parameter(self, index, name: str, value) -> None:
+        """Set field ``name`` of `multirotor_gym.physics.params.PARAMETERS` in the
+        parameter rows of envs ``index``, from now until each env's next reset (which
+        draws fresh parameters): a payload ("mass"), battery sag ("voltage_max"), a
+        weakened rotor ("rotor_effectiveness", N values in [0, 1]) or another field.
+        ``value``: a number or an array of the field's size (or one row per env).
+        Derived quantities follow: nu0 (Eq. 9) from "mass", the inverse from "inertia",
+        k_t from "k_v". ValueError (nothing changed) for an unknown or derived field,
+        a wrong shape or a non-finite or non-physical value."""
+        layout = PARAMETERS.sized(N=self.num_rotors)
+        if name in _DERIVED:
+            raise ValueError(f"{name!r} is derived from {_DERIVED[name]!r}: set that instead")
+        if name not in layout:
+            raise ValueError(f"unknown parameter {name!r}; valid: {[n for n in layout.names if n not in _DERIVED]}")
+        index = np.atleast_1d(np.asarray(index, dtype=np.int64))
+        if index.size and (index.min() < 0 or index.max() >= self.num_envs):
+            raise ValueError(f"index must hold env indices in [0, {self.num_envs}), got {index.tolist()}")
+        size = layout.field(name).size
+        try:
+            rows = np.broadcast_to(np.asarray(value, dtype=np.float64), (index.size, size)).copy()
+        except ValueError:
+            raise ValueError(
+                f"{name} must be a number or {size} values (or one row per env), got shape {np.shape(value)}"
+            ) from None
+        low, high = _PARAMETER_RANGES.get(name, (0.0, np.inf))
+        if not np.isfinite(rows).all() or (rows < low).any() or (rows > high).any():
+            raise ValueError(f"{name} must be finite and in [{low:g}, {high:g}], got {value!r}")
+        if name in _POSITIVE and (rows <= 0).any():
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+        if name == "inertia":
+            matrices = rows.reshape(-1, 3, 3)
+            if not np.allclose(matrices, matrices.transpose(0, 2, 1)) or (np.linalg.eigvalsh(matrices) <= 0).any():
+                raise ValueError("inertia must be symmetric positive definite (9 values, row-major) [kg m^2]")
+        if name == "voltage_max" and (rows[:, 0] <= self.params[index, layout.start("voltage_min")]).any():
+            raise ValueError("voltage_max must exceed voltage_min")
+        if name == "voltage_min" and (rows[:, 0] >= self.params[index, layout.start("voltage_max")]).any():
+            raise ValueError("voltage_min must stay below voltage_max")
+        self.params[index, layout.slice(name)] = rows
+        if name == "inertia":
+            self.params[index, layout.slice("inv_inertia")] = np.linalg.inv(rows.reshape(-1, 3, 3)).reshape(-1, 9)
+        if name == "k_v":
+            self.params[index, layout.slice("k_t")] = rows  # k_t = k_v in SI
+        if name in ("mass", "gravity", "air_density", "rotor_radius"):
+            prm = self.params[index]
+            area = self.num_rotors * math.pi * prm[:, layout.start("rotor_radius")] ** 2
+            weight = prm[:, layout.start("mass")] * prm[:, layout.start("gravity")]
+            self.params[index, layout.start("nu0")] = hover_inflow(weight, prm[:, layout.start("air_density")], area)
 
     def step(self, voltage: np.ndarray) -> None:
         """Hold ``voltage`` (B, N) [V] for one control period."""

@@ -14,7 +14,7 @@ import numpy as np
 from multirotor_gym.physics import kernels
 from multirotor_gym.physics._batch import as_float_array, flatten_batch
 from multirotor_gym.physics.models import DEFAULT_MODEL
-from multirotor_gym.physics.params import batch_params, params_of
+from multirotor_gym.physics.params import batch_params, param_size, params_of
 from multirotor_gym.physics.state import N_BODY
 from multirotor_gym.vehicles.spec import VehicleSpec
 
@@ -42,8 +42,8 @@ def _prepare(spec, state, voltage, wind, model, params):
     else:
         batch, (x, volt, wnd) = flatten_batch({"state": state, "voltage": voltage, "wind": wind})
     prm = batch_params(params_of(spec, model) if params is None else params, x.shape[0])
-    if prm.shape[1] != kernels.ROTORS + 4 * n:
-        raise ValueError(f"params rows must have {kernels.ROTORS + 4 * n} entries, got {prm.shape[1]}")
+    if prm.shape[1] != param_size(n):
+        raise ValueError(f"params rows must have {param_size(n)} entries, got {prm.shape[1]}")
     return batch, x, volt, wnd, prm
 
 

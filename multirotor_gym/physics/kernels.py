@@ -148,6 +148,8 @@ def rotor_aero(prm, n, u, v, w, p, q, omega_r, torque_out):
             - prm[CQmu0muz] * nu0 * wi
             + prm[CQmuxmuz] * vx * wi
         )  # Eq. 15f with errata 2
+        e = prm[ROTORS + 4 * n + i]  # ours: the rotor's effectiveness (1 healthy)
+        X, Y, Z, L, M, N = e * X, e * Y, e * Z, e * L, e * M, e * N
         torque_out[i] = -N  # Eq. 14: N_r = -Q
         fx += X
         fy += Y

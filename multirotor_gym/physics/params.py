@@ -47,6 +47,8 @@ PARAMETERS = Layout(
         Field("rotor_y", "N", "m", "hub positions y_i"),
         Field("rotor_z", "N", "m", "hub positions z_i"),
         Field("spin", "N", "-", "spin direction sigma_i (+1 or -1, errata note)"),
+        Field("rotor_effectiveness", "N", "-", "ours: factor on rotor i's aerodynamic loads (1 healthy; "
+              "0.7 a rotor that gives 70 % of its forces, moments and drag torque)"),
     ]
 )
 
@@ -73,7 +75,7 @@ INV_INERTIA = PARAMETERS.start("inv_inertia")
 DRAG_AREA = PARAMETERS.start("drag_area")
 RATE_DAMPING = PARAMETERS.start("rate_damping")
 COEF = PARAMETERS.start("coefficients")
-ROTORS = PARAMETERS.start("rotor_x")  # then y(N), z(N), sigma(N), each N entries long
+ROTORS = PARAMETERS.start("rotor_x")  # then y(N), z(N), sigma(N), effectiveness(N), each N entries long
 
 #: Index of each coefficient inside a parameter row.
 COEF_INDEX: dict[str, int] = {name: COEF + i for i, name in enumerate(COEFFICIENT_NAMES)}
@@ -102,6 +104,15 @@ def param_size(num_rotors: int) -> int:
     return PARAMETERS.sized(N=num_rotors).size
 
 
+#: Per-rotor fields of the row (each N entries, after the fixed ones).
+PER_ROTOR_FIELDS = sum(1 for f in PARAMETERS if f.size == "N")
+
+
+def rotors_of(row_size: int) -> int:
+    """The rotor count N of a parameter row of ``row_size`` entries."""
+    return (row_size - ROTORS) // PER_ROTOR_FIELDS
+
+
 def pack_params(spec: VehicleSpec, model: str = "model1") -> np.ndarray:
     """Parameter row (1-D float64) of ``spec`` under ``model``."""
     layout = PARAMETERS.sized(N=spec.num_rotors)
@@ -127,6 +138,7 @@ def pack_params(spec: VehicleSpec, model: str = "model1") -> np.ndarray:
         "rotor_y": spec.rotor_positions[:, 1],
         "rotor_z": spec.rotor_positions[:, 2],
         "spin": spec.spin_directions,
+        "rotor_effectiveness": 1.0,
     }
     row = layout.fill(values)
     return row
