@@ -1,6 +1,8 @@
 """multirotor_gym: multirotor flight dynamics (Hopwood et al., J. Aircraft 2025) for
 control and reinforcement learning."""
 
+from importlib import metadata as _metadata
+
 from multirotor_gym.physics import (
     compact_wrench,
     make_state,
@@ -18,7 +20,10 @@ from multirotor_gym.vehicles import (
     list_vehicles,
 )
 
-__version__ = "0.1.0"
+try:  # the installed distribution's version (pyproject.toml's, through the package metadata)
+    __version__ = _metadata.version("multirotor-gym")
+except _metadata.PackageNotFoundError:  # a source tree on sys.path that was never installed
+    __version__ = "0+unknown"
 
 from multirotor_gym.envs import ENV_IDS, register_envs
 

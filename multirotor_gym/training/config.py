@@ -1,7 +1,8 @@
 """Training configuration: versioned hyperparameter files plus command-line overrides.
 
 Hyperparameters live in ``agents/hyperparams/<algo>.toml``, one table per env id
-(in the style of rl-zoo's files), for example::
+(in the style of rl-zoo's files), installed as package data and read with
+`importlib.resources` (`HYPERPARAMS_DIR`), for example::
 
     ["multirotor_gym/Hover-v0"]
     n_envs = 128
@@ -34,15 +35,22 @@ import os
 import re
 import sys
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
 if sys.version_info >= (3, 11):
+    from importlib.resources.abc import Traversable
+
     import tomllib
 else:  # pragma: no cover
+    from importlib.abc import Traversable
+
     import tomli as tomllib
 
-HYPERPARAMS_DIR = Path(__file__).resolve().parents[2] / "agents" / "hyperparams"
+#: The versioned recipes, package data of the ``agents`` package (a folder of the source
+#: tree or of an installed wheel; a `Traversable`, which `load_hyperparams` reads).
+HYPERPARAMS_DIR: Traversable = resources.files("agents").joinpath("hyperparams")
 
 #: Keys of a hyperparameter table that configure training rather than the algorithm.
 TRAINING_KEYS = {
@@ -170,8 +178,9 @@ def apply_overrides(hyperparams: dict[str, Any], overrides) -> dict[str, Any]:
     return hp
 
 
-def load_hyperparams(algo: str, env_id: str, directory: Path | None = None) -> dict[str, Any]:
-    """The table for ``env_id`` in ``<directory>/<algo>.toml`` (empty if absent)."""
+def load_hyperparams(algo: str, env_id: str, directory: Path | Traversable | None = None) -> dict[str, Any]:
+    """The table for ``env_id`` in ``<directory>/<algo>.toml`` (empty if absent);
+    ``directory`` defaults to the shipped recipes, `HYPERPARAMS_DIR`."""
     path = (directory or HYPERPARAMS_DIR) / f"{algo.lower()}.toml"
     if not path.is_file():
         return {}
