@@ -2,15 +2,13 @@
 
 A state is a float64 array whose last axis has 13 + N entries:
 
-=========  ============  ==============================================
-slice      symbol        meaning
-=========  ============  ==============================================
-0:3        x, y, z       position of the CG in the world frame, NED [m]
-3:6        u, v, w       CG velocity in body axes, FRD [m/s]
-6:10       qw..qz        unit quaternion, body -> world (scalar first)
-10:13      p, q, r       body angular rates [rad/s]
-13:13+N    Omega_i       rotor speeds [rad/s], >= 0
-=========  ============  ==============================================
+| slice | symbol | meaning |
+|---|---|---|
+| 0:3 | x, y, z | position of the CG in the world frame, NED [m] |
+| 3:6 | u, v, w | CG velocity in body axes, FRD [m/s] |
+| 6:10 | qw..qz | unit quaternion, body -> world (scalar first) |
+| 10:13 | p, q, r | body angular rates [rad/s] |
+| 13:13+N | Omega_i | rotor speeds [rad/s], >= 0 |
 """
 
 from __future__ import annotations

@@ -49,13 +49,11 @@ def wind_from_severity(severity: float) -> WindModel:
     Every number scales linearly with ``severity``; 1/3, 2/3 and 1 are the
     named levels of `make_wind`:
 
-    ==========================  ======  =========  ========  ======
-    quantity                     1/3     2/3        1         unit
-    ==========================  ======  =========  ========  ======
-    Dryden W20 (MIL-F-8785C)     15      30         45        kt
-    mean wind speed              4       8          12        m/s
-    1-cosine gust magnitude      2       4          6         m/s
-    ==========================  ======  =========  ========  ======
+    | quantity | 1/3 | 2/3 | 1 | unit |
+    |---|---|---|---|---|
+    | Dryden W20 (MIL-F-8785C) | 15 | 30 | 45 | kt |
+    | mean wind speed | 4 | 8 | 12 | m/s |
+    | 1-cosine gust magnitude | 2 | 4 | 6 | m/s |
 
     The Dryden W20 matches the specification's light / moderate / severe
     turbulence; the mean-wind and gust numbers are this package's choice,
