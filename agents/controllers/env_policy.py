@@ -14,9 +14,9 @@ to the state entry it is computed from, with the same std in its physical unit:
 |---|---|
 | position error [m] | position + N(0, sigma^2) [m] |
 | velocity, world [m/s] | body velocity + N(0, sigma^2) [m/s] (isotropic: the same in either frame) |
-| rotation matrix (9 entries) | q <- q * exp(dtheta / 2), dtheta ~ N(0, s^2) per body axis [rad], s = ``attitude_noise`` |
+| rotation matrix (9 entries) | q <- q * exp(dtheta / 2), dtheta ~ N(0, s^2) per axis [rad], s = ``attitude_noise`` |
 | body rates [rad/s] | rates + N(0, sigma^2) [rad/s] |
-| rotor speeds, Omega/Omega_hover-1 | Omega + Omega_hover N(0, sigma^2) [rad/s], clipped at 0 (as the observation at -1) |
+| rotor speeds, Omega/Omega_hover-1 | Omega + Omega_hover N(0, sigma^2) [rad/s], clipped at 0 (the obs. at -1) |
 
 On the attitude: a rotation with std s per axis changes the matrix entry R_ij,
 to first order, with std s sqrt(1 - R_ij^2) <= s. The observation's noise,
