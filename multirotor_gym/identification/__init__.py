@@ -1,0 +1,1 @@
+"""System identification as the paper does it (Sections IV-V); see docs/identification.md."""
