@@ -1,30 +1,114 @@
-"""Command line: ``multirotor-gym train | evaluate`` (also scripts/train.py, scripts/evaluate.py)."""
+"""Command line: ``multirotor-gym [--version | --list-envs] COMMAND ...`` with the
+commands ``train`` and ``evaluate`` (also scripts/train.py, scripts/evaluate.py);
+``multirotor-gym --help`` and ``multirotor-gym COMMAND --help`` list the options
+with their defaults.
+
+A user error (a bad option or value, a malformed file or run folder, a missing
+optional dependency) is one line on stderr, ``multirotor-gym COMMAND: error: ...``,
+and exit status 2, with no traceback; every option is checked before anything is
+created or loaded. A missing optional dependency names the extra that installs it
+(`EXTRAS`), e.g. ``pip install 'multirotor-gym[train]'``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
+from multirotor_gym.training.config import ConfigError
+
+PROG = "multirotor-gym"
 _DEFAULT_ENV = "multirotor_gym/Hover-v0"
 
+#: Optional top-level modules -> the extra of pyproject.toml that installs them.
+EXTRAS = {
+    "stable_baselines3": "train",
+    "torch": "train",
+    "tqdm": "train",
+    "rich": "train",
+    "tensorboard": "train",
+    "matplotlib": "render",
+    "moviepy": "video",
+}
 
-def _user_errors(fn):
-    """Run a command; a user error (`ConfigError`, a missing file) is one line on
-    stderr and exit status 2, with no traceback."""
-    import functools
 
-    @functools.wraps(fn)
-    def wrapper(argv: list[str] | None = None) -> int:
-        from multirotor_gym.training.config import ConfigError
+class UsageError(Exception):
+    """A command-line error found by argparse (an unknown option, a bad value):
+    ``prog`` is the (sub)command whose parser found it."""
 
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog = prog
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line (`UsageError`) instead of usage
+    plus a line and ``SystemExit``; ``--help`` and ``--version`` still exit 0."""
+
+    def error(self, message: str):
+        raise UsageError(self.prog, f"{message} (see {self.prog} --help)")
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows ``(default: X)`` after an option's help, except where there is none to
+    show (None, False, an empty list) or the help text already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        default = action.default
+        if default is None or default is False or default is argparse.SUPPRESS or default == [] or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
+def _missing_extra(exc: ModuleNotFoundError, needed_by: str) -> str | None:
+    """The one-line message for an optional module that is not installed, or None
+    when ``exc`` is not about one of `EXTRAS`."""
+    root = (exc.name or "").split(".")[0]
+    extra = EXTRAS.get(root)
+    if extra is None:
+        return None
+    return f"{needed_by} needs {root}, which is not installed: pip install '{PROG}[{extra}]'"
+
+
+def _require(needed_by: str, *modules: str) -> None:
+    """Import ``modules`` now, so that a missing extra is reported before any work."""
+    for name in modules:
         try:
-            return fn(argv)
-        except (ConfigError, FileNotFoundError) as exc:
-            name = fn.__name__.removesuffix("_main")
-            print(f"multirotor-gym {name}: error: {' '.join(str(exc).split())}", file=sys.stderr)
-            return 2
+            importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            message = _missing_extra(exc, needed_by)
+            if message is None:
+                raise
+            raise ConfigError(message) from None
 
-    return wrapper
+
+def _run(command: str, parse, body) -> int:
+    """``body(parse())``; a user error is one line on stderr and exit status 2."""
+    prog = f"{PROG} {command}".strip()
+    try:
+        return body(parse())
+    except UsageError as exc:
+        prog, message = exc.prog, str(exc)
+    except (ConfigError, FileNotFoundError) as exc:
+        message = str(exc)
+    except ModuleNotFoundError as exc:
+        message = _missing_extra(exc, prog)
+        if message is None:
+            raise
+    print(f"{prog}: error: {' '.join(message.split())}", file=sys.stderr)
+    return 2
+
+
+def _check_int(flag: str, value: int | None, low: int, high: int | None = None) -> None:
+    """``value`` (None: not given) is >= ``low`` and, with ``high``, < ``high``; else a `ConfigError`."""
+    if value is None or (value >= low and (high is None or value < high)):
+        return
+    if high is None:
+        raise ConfigError(f"{flag} must be an integer >= {low}, got {value}")
+    shown = "2**31" if high == 2**31 else str(high)
+    raise ConfigError(f"{flag} must be an integer in [{low}, {shown}), got {value}")
 
 
 def _env_overrides(args) -> list[tuple[str, object]]:
@@ -55,29 +139,22 @@ HP_HELP = (
 )
 
 
-@_user_errors
-def train_main(argv: list[str] | None = None) -> int:
-    from pathlib import Path
+TRAIN_HELP = "train a Stable-Baselines3 agent on a multirotor_gym task (needs the train extra)"
+TRAIN_DESCRIPTION = (
+    "Train a Stable-Baselines3 agent on a multirotor_gym task with the versioned recipe "
+    "(agents/hyperparams/<algo>.toml) for its env id, and --hp overrides; writes a run folder."
+)
+TRAIN_EPILOG = (
+    "Run folders: --output must be absent or empty unless --resume (continue it from its latest saved "
+    "model with its statistics and step count; only --total-steps may change) or --overwrite (the old "
+    "folder is moved aside to <folder>.old-<date>-<time>). Ctrl-C or SIGTERM stops training, saves the "
+    "model, statistics and status.json and prints the --resume command. User errors print one line and "
+    "exit with 2; an interrupted run exits with 130 (SIGINT) or 143 (SIGTERM)."
+)
 
-    from multirotor_gym.training.config import (
-        ConfigError,
-        TrainConfig,
-        algorithm_class,
-        apply_overrides,
-        load_hyperparams,
-        parse_override,
-    )
-    from multirotor_gym.training.train import load_run_config, new_run_folder, read_status, train
 
-    p = argparse.ArgumentParser(
-        prog="multirotor-gym train",
-        description="Train an SB3 agent on a multirotor_gym task.",
-        epilog="Run folders: --output must be absent or empty unless --resume (continue it from its latest saved "
-        "model with its statistics and step count; only --total-steps may change) or --overwrite (the old "
-        "folder is moved aside to <folder>.old-<date>-<time>). Ctrl-C or SIGTERM stops training, saves the "
-        "model, statistics and status.json and prints the --resume command. User errors print one line and "
-        "exit with 2; an interrupted run exits with 130 (SIGINT) or 143 (SIGTERM).",
-    )
+def _train_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``multirotor-gym train`` on ``p``."""
     p.add_argument(
         "--algo",
         help="PPO (default), SAC, TD3, A2C, DDPG or an sb3-contrib name; with --config it must "
@@ -87,9 +164,9 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--vehicle", help="preset name or TOML path (env_kwargs.vehicle)")
     p.add_argument("--model", help="model1 | model2 | model3 (env_kwargs.model)")
     p.add_argument("--wind", help="wind speed [m/s] or light | moderate | severe (env_kwargs.wind)")
-    p.add_argument("--n-envs", type=int, help="number of envs in the native vector env")
+    p.add_argument("--n-envs", type=int, help="number of envs in the native vector env (default: the recipe's n_envs)")
     p.add_argument("--seed", type=int, help="seed (default 0; with --config the config's seed)")
-    p.add_argument("--total-steps", type=int, help="environment steps")
+    p.add_argument("--total-steps", type=int, help="environment steps (default: the recipe's total_timesteps)")
     p.add_argument(
         "--output",
         help="output folder (default runs/<task>_<algo>_<vehicle>, with _seed<N> for a seed "
@@ -119,12 +196,39 @@ def train_main(argv: list[str] | None = None) -> int:
         type=int,
         default=0,
         metavar="EPISODES",
-        help="after training, evaluate the best model on this many seeded episodes",
+        help="after training, evaluate the best model on this many seeded episodes (0: none)",
     )
-    args = p.parse_args(argv)
+    return p
+
+
+def _train_parser() -> argparse.ArgumentParser:
+    return _train_arguments(
+        _Parser(prog=f"{PROG} train", description=TRAIN_DESCRIPTION, epilog=TRAIN_EPILOG, formatter_class=_Formatter)
+    )
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    """``multirotor-gym train`` (``argv`` without the command; None: sys.argv[1:])."""
+    return _run("train", lambda: _train_parser().parse_args(argv), _train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from pathlib import Path
 
     if args.then_evaluate < 0:
         raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
+    _check_int("--n-envs", args.n_envs, 1)
+    _check_int("--total-steps", args.total_steps, 1)
+    _require(f"{PROG} train", "stable_baselines3", "torch")
+    from multirotor_gym.training.config import (
+        TrainConfig,
+        algorithm_class,
+        apply_overrides,
+        load_hyperparams,
+        parse_override,
+    )
+    from multirotor_gym.training.train import load_run_config, new_run_folder, read_status, train
+
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
     overrides = [parse_override(text) for text in args.hp] + _env_overrides(args)
@@ -223,24 +327,25 @@ def train_main(argv: list[str] | None = None) -> int:
     return 0
 
 
-@_user_errors
-def evaluate_main(argv: list[str] | None = None) -> int:
+EVALUATE_HELP = "evaluate a trained run on seeded episodes (needs the train extra)"
+EVALUATE_DESCRIPTION = (
+    "Evaluate a run written by train on seeded episodes: success, crash, tracking error and energy, as trained "
+    "and under other vehicles, winds and model variants (a vehicle the policy cannot fly is skipped with the "
+    "reason); or every checkpoint (--checkpoints), or the robustness panel (--panel)."
+)
 
-    from multirotor_gym.training.config import ConfigError
-    from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
-    from multirotor_gym.training.panel import incompatibility
-    from multirotor_gym.training.train import load_policy, policy_fn
 
-    p = argparse.ArgumentParser(prog="multirotor-gym evaluate", description="Evaluate a trained run.")
+def _evaluate_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The options of ``multirotor-gym evaluate`` on ``p``."""
     p.add_argument("run", help="run folder written by train")
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--episodes", type=int, default=100, help="seeded episodes per setting")
     p.add_argument("--seed", type=int, default=100_000, help="first episode seed (episode i uses seed + i)")
-    p.add_argument("--which", choices=["best", "final"], default="best")
+    p.add_argument("--which", choices=["best", "final"], default="best", help="the best evaluated or the final model")
     p.add_argument("--vehicle", action="append", help="evaluate under other vehicles (repeatable)")
     p.add_argument("--wind", action="append", help="evaluate under wind (speed or severity; repeatable)")
     p.add_argument("--model", action="append", help="evaluate under other model variants (repeatable)")
-    p.add_argument("--video", help="record one episode to this folder (mp4 needs moviepy)")
-    p.add_argument("--plot", help="save a plot of one episode to this PNG file")
+    p.add_argument("--video", help="record one episode to this folder (needs the video extra)")
+    p.add_argument("--plot", help="save a plot of one episode to this PNG file (needs the render extra)")
     p.add_argument(
         "--checkpoints",
         action="store_true",
@@ -262,9 +367,36 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         help="with --panel: build the baseline for each row's vehicle and model (flown, default), "
         "for the run's (trained), or leave it out (none)",
     )
-    args = p.parse_args(argv)
+    return p
+
+
+def _evaluate_parser() -> argparse.ArgumentParser:
+    return _evaluate_arguments(
+        _Parser(prog=f"{PROG} evaluate", description=EVALUATE_DESCRIPTION, formatter_class=_Formatter)
+    )
+
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    """``multirotor-gym evaluate`` (``argv`` without the command; None: sys.argv[1:])."""
+    return _run("evaluate", lambda: _evaluate_parser().parse_args(argv), _evaluate)
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    _check_int("--episodes", args.episodes, 1)
+    _check_int("--seed", args.seed, 0, 2**31)
     if not 0 < args.target <= 1:
         raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
+    _require(f"{PROG} evaluate", "stable_baselines3", "torch")
+    if args.video:
+        _require("--video", "matplotlib", "moviepy")
+    for flag in ("plot", "curve"):
+        if getattr(args, flag):
+            _require(f"--{flag}", "matplotlib")
+
+    from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
+    from multirotor_gym.training.panel import incompatibility
+    from multirotor_gym.training.train import load_policy, policy_fn
+
     if args.checkpoints:
         return _evaluate_checkpoints(args)
     if args.panel or args.panel_json:
@@ -449,13 +581,83 @@ def _record(config, model, normalize_obs, args) -> None:
         print(f"plot saved to {args.plot}")
 
 
+def env_descriptions() -> dict[str, str]:
+    """Registered multirotor_gym id -> the one-line summary of its env class."""
+    import gymnasium as gym
+    from gymnasium.envs.registration import load_env_creator
+
+    from multirotor_gym.envs import ENV_IDS
+
+    out = {}
+    for env_id in ENV_IDS:
+        doc = (load_env_creator(gym.spec(env_id).entry_point).__doc__ or "").strip()
+        first = doc.splitlines()[0] if doc else ""
+        out[env_id] = first.split(": ", 1)[1] if first.startswith(env_id.split("/")[-1] + ": ") else first
+    return out
+
+
+def _list_envs() -> int:
+    rows = env_descriptions()
+    width = max(map(len, rows))
+    for env_id, text in rows.items():
+        print(f"{env_id:<{width}}  {text}")
+    return 0
+
+
+def _main_parser() -> argparse.ArgumentParser:
+    from multirotor_gym import __version__
+
+    p = _Parser(
+        prog=PROG,
+        description="Gymnasium environments for multirotor flight (blade-element/momentum rotors, DC motors): "
+        "list them, train agents on them and evaluate the runs.",
+        epilog=f"{PROG} COMMAND --help lists a command's options with their defaults. User errors print one "
+        "line and exit with 2.",
+        formatter_class=_Formatter,
+    )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    p.add_argument("--list-envs", action="store_true", help="list the registered env ids, one line each, and exit")
+    commands = p.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    _train_arguments(
+        commands.add_parser(
+            "train",
+            help=TRAIN_HELP,
+            description=TRAIN_DESCRIPTION,
+            epilog=TRAIN_EPILOG,
+            formatter_class=_Formatter,
+        )
+    )
+    _evaluate_arguments(
+        commands.add_parser(
+            "evaluate", help=EVALUATE_HELP, description=EVALUATE_DESCRIPTION, formatter_class=_Formatter
+        )
+    )
+    return p
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.list_envs:
+        if args.command is not None:
+            raise UsageError(PROG, f"--list-envs takes no command, got {args.command} (see {PROG} --help)")
+        return _list_envs()
+    if args.command is None:
+        raise UsageError(PROG, f"a command is needed: train or evaluate (see {PROG} --help)")
+    return {"train": _train, "evaluate": _evaluate}[args.command](args)
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    commands = {"train": train_main, "evaluate": evaluate_main}
-    if not argv or argv[0] not in commands:
-        print("usage: multirotor-gym {train,evaluate} [options]  (-h after a command for its options)")
-        return 2
-    return commands[argv[0]](argv[1:])
+    """``multirotor-gym`` (``argv`` without the program name; None: sys.argv[1:])."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = argv[0] if argv and argv[0] in ("train", "evaluate") else ""
+
+    def parse() -> argparse.Namespace:
+        args, unknown = _main_parser().parse_known_args(argv)
+        if unknown:  # named after the command they were given to, as the command's own parser would
+            prog = f"{PROG} {args.command}" if args.command else PROG
+            raise UsageError(prog, f"unrecognized arguments: {' '.join(unknown)} (see {prog} --help)")
+        return args
+
+    return _run(command, parse, _dispatch)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,191 @@
+"""The command line at the top and around the commands: ``--version``, ``--list-envs``,
+help with defaults, user errors as one line on stderr with exit status 2 (argparse's
+own included), options checked before anything is loaded or created, and a missing
+optional dependency (the training extra, matplotlib) named with the extra that
+installs it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import pytest
+
+import multirotor_gym
+from multirotor_gym.cli import env_descriptions, evaluate_main, main, train_main
+from multirotor_gym.envs import ENV_IDS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def one_error_line(capsys, prog: str) -> str:
+    """The single line a user error writes to stderr (no usage block, no traceback)."""
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), captured.err
+    assert "Traceback" not in captured.err and not captured.out, captured
+    return lines[0]
+
+
+def test_version_is_the_installed_distribution_s(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out.strip() == f"multirotor-gym {metadata.version('multirotor-gym')}"
+    assert multirotor_gym.__version__ == metadata.version("multirotor-gym")
+
+
+def test_list_envs_prints_every_id_with_its_summary(capsys):
+    assert main(["--list-envs"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(ENV_IDS)
+    summaries = env_descriptions()
+    for line, (env_id, text) in zip(lines, summaries.items()):
+        assert text and not text.startswith(env_id.split("/")[-1])  # the "Hover-v0: " prefix is dropped
+        assert line.split(None, 1)[1] == text
+    assert summaries["multirotor_gym/WindHover-v0"].startswith("hold position under steady wind")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["train", "--help"], ["evaluate", "--help"]])
+def test_help_exits_0_and_shows_defaults(argv, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())  # help text is wrapped to the terminal's width
+    assert out.startswith(f"usage: multirotor-gym {argv[0] if len(argv) > 1 else ''}".rstrip())
+    if argv == ["--help"]:
+        assert "--version" in out and "--list-envs" in out
+        assert "train " in out and "evaluate " in out  # the commands with their one-line help
+    elif argv[0] == "train":
+        assert "(default: 0)" in out  # --then-evaluate
+        assert "(default: None)" not in out and "(default: False)" not in out
+    else:
+        assert "(default: 100)" in out and "(default: 100000)" in out and "(default: best)" in out
+        assert "(default: None)" not in out
+
+
+def test_the_commands_own_help_is_the_same_through_the_top(capsys):
+    for command, fn in (("train", train_main), ("evaluate", evaluate_main)):
+        with pytest.raises(SystemExit):
+            fn(["--help"])
+        alone = capsys.readouterr().out
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        assert capsys.readouterr().out == alone
+
+
+TOP_ERRORS = [
+    ([], "multirotor-gym", "a command is needed: train or evaluate"),
+    (["trian"], "multirotor-gym", "invalid choice: 'trian'"),
+    (["--bogus"], "multirotor-gym", "unrecognized arguments: --bogus"),
+    (["--list-envs", "train"], "multirotor-gym", "--list-envs takes no command"),
+    (["train", "--bogus"], "multirotor-gym train", "unrecognized arguments: --bogus"),
+    (["train", "--n-envs", "x"], "multirotor-gym train", "argument --n-envs: invalid int value: 'x'"),
+    (["evaluate"], "multirotor-gym evaluate", "the following arguments are required: run"),
+    (["evaluate", "run", "--which", "worst"], "multirotor-gym evaluate", "argument --which: invalid choice"),
+]
+
+
+@pytest.mark.parametrize("argv, prog, message", TOP_ERRORS)
+def test_usage_errors_are_one_line_with_exit_2(argv, prog, message, capsys):
+    assert main(argv) == 2
+    line = one_error_line(capsys, prog)
+    assert message in line and line.endswith(f"(see {prog} --help)")
+
+
+BAD_FLAGS = [
+    (["--n-envs", "0"], "--n-envs must be an integer >= 1, got 0"),
+    (["--total-steps", "-5"], "--total-steps must be an integer >= 1, got -5"),
+    (["--then-evaluate", "-1"], "--then-evaluate must be a number of episodes >= 0, got -1"),
+]
+
+
+@pytest.mark.parametrize("extra, message", BAD_FLAGS)
+def test_bad_train_flags_name_the_flag_and_range_and_create_nothing(extra, message, tmp_path, capsys):
+    out = tmp_path / "deep" / "run"
+    for run in (main, train_main):  # the console command and scripts/train.py
+        args = ["--output", str(out), *extra]
+        assert run(["train", *args] if run is main else args) == 2
+        assert message in one_error_line(capsys, "multirotor-gym train")
+    assert not (tmp_path / "deep").exists()
+
+
+BAD_EVALUATE = [
+    (["--episodes", "0"], "--episodes must be an integer >= 1, got 0"),
+    (["--seed", "-1"], r"--seed must be an integer in [0, 2**31), got -1"),
+    (["--target", "1.5"], "--target must be a success rate in (0, 1], got 1.5"),
+]
+
+
+@pytest.mark.parametrize("extra, message", BAD_EVALUATE)
+def test_bad_evaluate_flags_are_reported_before_the_run_is_read(extra, message, tmp_path, capsys):
+    """The run folder does not exist: the flag's error comes first, so nothing was loaded."""
+    assert main(["evaluate", str(tmp_path / "no_run"), *extra]) == 2
+    assert message in one_error_line(capsys, "multirotor-gym evaluate")
+
+
+# A fresh interpreter in which the named top-level modules cannot be imported, as if
+# they were not installed; then the command line with the remaining arguments.
+WITHOUT = """
+import sys
+
+class NotInstalled:
+    def __init__(self, names):
+        self.names = names
+
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in self.names:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+
+sys.meta_path.insert(0, NotInstalled(set(sys.argv[1].split(","))))
+from multirotor_gym.cli import main
+
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def run_without(modules: str, *argv: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    return subprocess.run(
+        [sys.executable, "-c", WITHOUT, modules, *argv], cwd=cwd, env=env, capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["train", "evaluate"])
+def test_missing_training_extra_is_one_line_naming_the_extra(command, tmp_path):
+    out = tmp_path / "run"
+    argv = ["--output", str(out)] if command == "train" else [str(out)]
+    done = run_without("stable_baselines3", command, *argv, cwd=tmp_path)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0] == (
+        f"multirotor-gym {command}: error: multirotor-gym {command} needs stable_baselines3, which is not "
+        "installed: pip install 'multirotor-gym[train]'"
+    )
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_missing_matplotlib_is_reported_before_the_evaluation(tmp_path):
+    """--plot needs the render extra; said before the (missing) run folder is read."""
+    done = run_without("matplotlib", "evaluate", str(tmp_path / "no_run"), "--plot", "p.png", cwd=tmp_path)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        "multirotor-gym evaluate: error: --plot needs matplotlib, which is not installed: "
+        "pip install 'multirotor-gym[render]'"
+    )
+
+
+@pytest.mark.slow
+def test_the_bare_install_s_command_line_works_without_any_extra(tmp_path):
+    blocked = "stable_baselines3,torch,matplotlib,moviepy,tqdm,rich,tensorboard"
+    listed = run_without(blocked, "--list-envs", cwd=tmp_path)
+    assert listed.returncode == 0, listed.stderr
+    assert [line.split()[0] for line in listed.stdout.splitlines()] == list(ENV_IDS)
+    version = run_without(blocked, "--version", cwd=tmp_path)
+    assert version.returncode == 0 and version.stdout.strip() == f"multirotor-gym {multirotor_gym.__version__}"
