@@ -1,5 +1,6 @@
 """Command line: ``multirotor-gym [--version | --list-envs] COMMAND ...`` with the
-commands ``train`` and ``evaluate`` (also scripts/train.py, scripts/evaluate.py);
+commands ``train`` and ``evaluate`` (also scripts/train.py, scripts/evaluate.py) and
+``benchmark`` (`multirotor_gym.benchmark.cli_main`, which has its own options);
 ``multirotor-gym --help`` and ``multirotor-gym COMMAND --help`` list the options
 with their defaults.
 
@@ -328,6 +329,7 @@ def _train(args: argparse.Namespace) -> int:
 
 
 EVALUATE_HELP = "evaluate a trained run on seeded episodes (needs the train extra)"
+BENCHMARK_HELP = "the controller benchmark: scenario suite, metrics, JSON results, report (see benchmark --help)"
 EVALUATE_DESCRIPTION = (
     "Evaluate a run written by train on seeded episodes: success, crash, tracking error and energy, as trained "
     "and under other vehicles, winds and model variants (a vehicle the policy cannot fly is skipped with the "
@@ -632,6 +634,8 @@ def _main_parser() -> argparse.ArgumentParser:
             "evaluate", help=EVALUATE_HELP, description=EVALUATE_DESCRIPTION, formatter_class=_Formatter
         )
     )
+    # Listed here for --help only: main() hands `benchmark ...` to its own parser (multirotor_gym.benchmark).
+    commands.add_parser("benchmark", help=BENCHMARK_HELP, add_help=False)
     return p
 
 
@@ -641,13 +645,21 @@ def _dispatch(args: argparse.Namespace) -> int:
             raise UsageError(PROG, f"--list-envs takes no command, got {args.command} (see {PROG} --help)")
         return _list_envs()
     if args.command is None:
-        raise UsageError(PROG, f"a command is needed: train or evaluate (see {PROG} --help)")
+        raise UsageError(PROG, f"a command is needed: train, evaluate or benchmark (see {PROG} --help)")
     return {"train": _train, "evaluate": _evaluate}[args.command](args)
+
+
+def _benchmark(argv: list[str]) -> int:
+    from multirotor_gym.benchmark import cli_main
+
+    return cli_main(argv)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``multirotor-gym`` (``argv`` without the program name; None: sys.argv[1:])."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["benchmark"]:  # its options, help and errors are its own (multirotor_gym.benchmark.cli)
+        return _run("benchmark", lambda: argv[1:], _benchmark)
     command = argv[0] if argv and argv[0] in ("train", "evaluate") else ""
 
     def parse() -> argparse.Namespace:

@@ -58,7 +58,7 @@ def test_help_exits_0_and_shows_defaults(argv, capsys):
     assert out.startswith(f"usage: multirotor-gym {argv[0] if len(argv) > 1 else ''}".rstrip())
     if argv == ["--help"]:
         assert "--version" in out and "--list-envs" in out
-        assert "train " in out and "evaluate " in out  # the commands with their one-line help
+        assert "train " in out and "evaluate " in out and "benchmark " in out  # the commands, one line each
     elif argv[0] == "train":
         assert "(default: 0)" in out  # --then-evaluate
         assert "(default: None)" not in out and "(default: False)" not in out
@@ -77,8 +77,19 @@ def test_the_commands_own_help_is_the_same_through_the_top(capsys):
         assert capsys.readouterr().out == alone
 
 
+def test_benchmark_is_handed_to_its_own_command_line(capsys):
+    from multirotor_gym.benchmark import cli_main
+
+    assert cli_main(["--list"]) == 0
+    alone = capsys.readouterr().out
+    assert main(["benchmark", "--list"]) == 0
+    assert capsys.readouterr().out == alone and "hover-hold" in alone
+    assert main(["benchmark", "--bogus"]) == 2
+    assert "unrecognized arguments: --bogus" in one_error_line(capsys, "multirotor-gym benchmark")
+
+
 TOP_ERRORS = [
-    ([], "multirotor-gym", "a command is needed: train or evaluate"),
+    ([], "multirotor-gym", "a command is needed: train, evaluate or benchmark"),
     (["trian"], "multirotor-gym", "invalid choice: 'trian'"),
     (["--bogus"], "multirotor-gym", "unrecognized arguments: --bogus"),
     (["--list-envs", "train"], "multirotor-gym", "--list-envs takes no command"),
