@@ -59,6 +59,7 @@ def main() -> None:
     crashed = np.zeros(args.episodes, dtype=bool)
     success = np.zeros(args.episodes, dtype=bool)
     done = np.zeros(args.episodes, dtype=bool)
+    reasons: dict[int, tuple[str, float]] = {}
     first = True
     while not done.all():
         if not first:
@@ -73,6 +74,8 @@ def main() -> None:
         obs, _, terminated, truncated, info = venv.step(model.predict(normalize_obs(obs), deterministic=True)[0])
         src = info.get("final_info", info)
         rows["error"].append(np.asarray(src["position_error"], dtype=float))
+        for i in np.flatnonzero(terminated & ~done):
+            reasons[i] = (str(src["termination"][i]), len(rows["error"]) * batch.sim.control_dt)
         crashed |= terminated & ~done
         success |= (terminated | truncated) & ~done & np.asarray(src["is_success"], dtype=bool)
         done |= terminated | truncated
@@ -93,6 +96,15 @@ def main() -> None:
         if v.size:
             q = np.percentile(v, [50, 90, 100])
             print(f"  worst {name:<8} median {q[0]:8.3f}  90th {q[1]:8.3f}  max {q[2]:8.3f} {unit}")
+    if reasons:
+        kinds = sorted({r for r, _ in reasons.values()})
+        print(
+            "crashes: "
+            + ", ".join(f"{k} {sum(r == k for r, _ in reasons.values())}" for k in kinds)
+            + "; at t = "
+            + ", ".join(f"{t:.1f}" for _, t in sorted(reasons.values(), key=lambda r: r[1])[:15])
+            + " s"
+        )
     failed = alive & ~success
     if failed.any():
         print(f"{failed.sum()} failing episodes that did not crash; their worst values in the window:")
