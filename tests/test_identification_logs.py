@@ -74,3 +74,11 @@ def test_forces_and_moments_from_flight_data():
     gyro = spec.spin_inertia * np.stack([om[:, 1] * (rotor @ sig), -om[:, 0] * (rotor @ sig), rotor_dot @ sig], 1)
     Wr = rotor_wrench_from_log(spec, log, window_s=0.05)
     np.testing.assert_allclose(Wr[inner, 3:], (expected_m + gyro)[inner], atol=1e-4)
+
+
+def test_cli_reports_a_malformed_log(tmp_path, capsys):
+    from multirotor_gym.identification import cli_main
+
+    log = {k: v for k, v in _log(20).items() if k != "r"}
+    assert cli_main(["csv", str(write_csv(tmp_path / "b.csv", log))]) == 2
+    assert "missing column(s) ['r']" in capsys.readouterr().err

@@ -1,1 +1,80 @@
-"""System identification as the paper does it (Sections IV-V); see docs/identification.md."""
+"""System identification as the paper does it (Sections IV-V); see docs/identification.md.
+
+Modules: `truth` (blade-element truth, Models 1-3 as truths), `design` (Table 2, I-optimal
+blocks), `regression` (OLS, FSOA, stepwise, MMR), `metrics` (Eqs. 39-41, 51), `workflow`
+(the Section V pipeline on `compact_regressors`), `flight` (forces/moments from logs),
+`logs` (CSV schema), `export` (VehicleSpec TOML), `report` (tables, plots, `truth_study`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="multirotor-gym identify", description="System identification (paper Sec. IV-V)")
+    sub = ap.add_subparsers(dest="source", required=True)
+    t = sub.add_parser("truth", help="the paper's workflow on the blade-element truth of the 14-inch quad")
+    t.add_argument("--out", default="runs/identification", help="report folder (default: %(default)s)")
+    t.add_argument("--block-size", type=int, default=300)
+    t.add_argument("--blocks", type=int, default=3)
+    t.add_argument("--coverage-repeats", type=int, default=200)
+    t.add_argument("--no-plots", action="store_true")
+    t.add_argument("--seed", type=int, default=0)
+    c = sub.add_parser("csv", help="fit a flight log in the CSV schema of identification.logs")
+    c.add_argument("log", help="CSV flight log")
+    c.add_argument("--vehicle", default="quad_x", help="preset or TOML giving mass, inertia, layout (default quad_x)")
+    c.add_argument("--model", default="model3", choices=["model1", "model2", "model3"])
+    c.add_argument("--window", type=float, default=0.1, help="Savitzky-Golay window for derivatives [s]")
+    c.add_argument("--out", default="identified.toml", help="vehicle TOML to write (default: %(default)s)")
+    return ap
+
+
+def cli_main(argv: list[str]) -> int:
+    """Entry point of ``multirotor-gym identify``; returns the exit status."""
+    args = _parser().parse_args(argv)
+    if args.source == "truth":
+        from multirotor_gym.identification.report import truth_study
+
+        res = truth_study(
+            args.out,
+            block_size=args.block_size,
+            n_blocks=args.blocks,
+            coverage_repeats=args.coverage_repeats,
+            plots=not args.no_plots,
+            seed=args.seed,
+        )
+        print(res["toml"].parent / "report.md")
+        return 0
+    import numpy as np
+
+    from multirotor_gym.identification import report
+    from multirotor_gym.identification.export import write_vehicle_toml
+    from multirotor_gym.identification.flight import rotor_wrench_from_log
+    from multirotor_gym.identification.logs import read_csv
+    from multirotor_gym.identification.workflow import identify, regressors
+    from multirotor_gym.vehicles import get_vehicle
+
+    try:
+        spec = get_vehicle(args.vehicle)
+        log = read_csv(args.log, spec.num_rotors)
+        Z = rotor_wrench_from_log(spec, log, window_s=args.window, airframe=args.model != "model3")
+        v_air = np.stack([log["u"], log["v"], log["w"]], axis=1)
+        omega = np.stack([log["p"], log["q"], log["r"]], axis=1)
+        rotor = np.stack([log[f"omega_{i + 1}"] for i in range(spec.num_rotors)], axis=1)
+        H, names = regressors(spec, v_air, omega, rotor, model=args.model)
+        ident = identify(H, Z, names, nonnegative=("CQ0",), progress=lambda m: print(m, file=sys.stderr))
+        path = write_vehicle_toml(
+            args.out, spec, ident.coefficients(), fill="zero" if args.model != "model1" else "base"
+        )
+    except (OSError, ValueError) as exc:
+        print(f"multirotor-gym identify: error: {exc}", file=sys.stderr)
+        return 2
+    print(report.table7(ident))
+    print(report.table9(ident))
+    print(f"wrote {path}")
+    return 0
+
+
+__all__ = ["cli_main"]
