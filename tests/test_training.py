@@ -46,9 +46,13 @@ COMMON = [
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 @pytest.mark.parametrize("algo", list(SHORT))
-def test_short_training_saves_reloads_and_evaluates(algo, env_id, tmp_path):
+def test_short_training_saves_reloads_and_evaluates(algo, env_id, tmp_path, capsys):
     config = TrainConfig.build(algo, env_id, SHORT[algo] + COMMON, seed=1, output=str(tmp_path / "run"))
     out = train(config, progress_bar=False)
+    # One printed line per periodic evaluation, at the steps evaluations.npz records.
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("evaluation at ")]
+    recorded = np.load(out / "evaluations.npz")["timesteps"]
+    assert [int(line.split()[2].replace(",", "")) for line in lines] == list(recorded) and len(lines) >= 2
     for name in ("config.toml", "model.zip", "vecnormalize.pkl", "best/best_model.zip", "status.json"):
         assert (out / name).is_file(), name
     assert not [p for p in out.rglob("*") if p.name.endswith(".tmp")], "temporary files left behind"

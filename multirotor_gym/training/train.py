@@ -87,12 +87,18 @@ def _SaveBest(folder: Path, normalize: bool, evaluations: Path | None = None):
                 os.replace(evaluation.log_path, evaluations)
             successes = evaluation.evaluations_successes
             rate = float(np.mean(successes[-1])) if len(successes) == len(evaluation.evaluations_timesteps) else 0.0
-            if (rate, evaluation.last_mean_reward) > self.best:
+            new_best = (rate, evaluation.last_mean_reward) > self.best
+            if new_best:
                 self.best = (rate, evaluation.last_mean_reward)
                 folder.mkdir(parents=True, exist_ok=True)
                 if normalize:
                     _save_statistics(self.model.get_vec_normalize_env(), folder / "vecnormalize.pkl")
                 _save_model(self.model, folder / "best_model.zip")
+            print(
+                f"evaluation at {self.num_timesteps:,} steps: {100 * rate:.1f} % success, mean reward "
+                f"{evaluation.last_mean_reward:.2f}" + (" (new best, saved to best/)" if new_best else ""),
+                flush=True,
+            )
             return True
 
     return SaveBest()
