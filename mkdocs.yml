@@ -64,6 +64,7 @@ nav:
   - Training and results: training.md
   - Benchmarks and speed: benchmarks.md
   - Experiment log: experiments.md
+  - System identification: identification.md
   - API reference:
       - api/index.md
       - Environments: api/envs.md

@@ -107,10 +107,10 @@ def table9(ident: Identification, truth: dict[str, float] | None = None) -> str:
             cells.append(f"{truth[name]:.3e}" if name in truth else "")
         cells += [f"{p[0]:.2e}", f"{p[1]:.2e}", f"{p[2]:.2f}", f"{p[3]:.2e}"] if p else ["", "", "", ""]
         rows.append(cells)
-    header = ["Parameter", "Estimate", "Std. dev.", "|t0|", "P"]
+    header = ["Parameter", "Estimate", "Std. dev.", "abs(t0)", "P"]
     if truth is not None:
         header.append("Eq. 13 value")
-    header += ["paper est.", "paper std", "paper |t0|", "paper P"]
+    header += ["paper est.", "paper std", "paper abs(t0)", "paper P"]
     return _table(header, rows)
 
 
