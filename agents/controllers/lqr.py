@@ -175,6 +175,49 @@ class LQRController:
 
         return lerp(self.gains), lerp(self._roll_pitch), lerp(self._rotor), lerp(self._volt)
 
+    def frozen(self, reference: Mapping, batch: int):
+        """The law with its schedule frozen at ``reference`` (heading, airspeed, trim,
+        gain and reference attitude per env, no integrator or governor): a function
+        ``f(x, position, velocity, repeat) -> volts`` for states x (batch * repeat, 13+N)
+        and world position and velocity references of the same rows. For rollouts
+        (agents.controllers.mppi), where it runs every planning step on many rows."""
+        n = self.spec.num_rotors
+
+        def rows(key, width, default):
+            v = np.asarray(reference.get(key, default), dtype=np.float64)
+            return np.broadcast_to(v, (batch, width) if width else (batch,)).copy()
+
+        vel = np.nan_to_num(rows("velocity", 3, 0.0))
+        acc = np.nan_to_num(rows("acceleration", 3, 0.0))
+        psi = np.nan_to_num(rows("yaw", None, 0.0))
+        heading = np.stack([np.cos(psi), np.sin(psi), np.zeros(batch)], -1)
+        K, rp, rotor_trim, volt_trim = self._schedule(np.einsum("bi,bi->b", vel, heading))
+        K = K[:, :, : error_size(n)]
+        Rz = _yaw_rotation(psi)
+        g = self.spec.gravity
+        a_h = np.einsum("bji,bj->bi", Rz, acc)
+        lift = np.maximum(g - a_h[:, 2], 0.2 * g)
+        q_ref = euler_to_quat(rp[:, 0] + np.arctan(a_h[:, 1] / lift), rp[:, 1] - np.arctan(a_h[:, 0] / lift), psi)
+        R_ref = quat_to_rotation(q_ref)
+        q_conj = q_ref * np.array([1.0, -1.0, -1.0, -1.0])
+        lo, hi = self.spec.voltage_min, self.spec.voltage_max
+
+        def law(x, position, velocity, repeat):
+            r = lambda a: np.repeat(a, repeat, axis=0)  # noqa: E731
+            e_pos = np.einsum("bji,bj->bi", r(Rz), np.nan_to_num(x[:, 0:3] - position))
+            e_vel = x[:, 3:6] - np.einsum("bji,bj->bi", r(R_ref), velocity)
+            qc, q = r(q_conj), x[:, 6:10]
+            # vec(q_ref^-1 q) * 2 (small-angle attitude error, sign of the shorter rotation)
+            w = qc[:, 0] * q[:, 0] - np.sum(qc[:, 1:] * q[:, 1:], 1)
+            v = qc[:, :1] * q[:, 1:] + q[:, :1] * qc[:, 1:] + np.cross(qc[:, 1:], q[:, 1:])
+            e_att = 2.0 * np.sign(w + 1e-12)[:, None] * v
+            e_att[:, 2] = np.clip(e_att[:, 2], -self.max_yaw_error, self.max_yaw_error)
+            dx = np.concatenate([e_pos, e_vel, e_att, x[:, 10:13], x[:, N_BODY:] - r(rotor_trim)], axis=1)
+            u = r(volt_trim) - np.einsum("bij,bj->bi", r(K), dx)
+            return np.clip(np.nan_to_num(u, nan=lo), lo, hi)
+
+        return law
+
     def __call__(self, state, reference: Mapping) -> np.ndarray:
         spec = self.spec
         n = spec.num_rotors
