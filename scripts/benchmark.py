@@ -1,7 +1,14 @@
-"""Compare controllers and trained policies on seeded episodes of every task.
+"""The controller benchmark (``multirotor-gym benchmark``), and the older success table.
 
 Usage:
-  python scripts/benchmark.py [--episodes 100] [--vehicles quad_x hex] [--runs runs/hover_ppo_quad_x ...]
+  python scripts/benchmark.py [multirotor-gym benchmark options]     # the scenario suite
+  python scripts/benchmark.py --episodes 100 [--vehicles quad_x hex] [--runs runs/hover_ppo_quad_x ...]
+
+Without the table's options (--episodes, --vehicles, --runs) the script is
+``multirotor-gym benchmark`` (`multirotor_gym.benchmark.cli_main`: the versioned
+scenario suite, metrics, JSON results, report and --compare; see its --help).
+
+The success table (what this script printed before the suite existed):
 
 For each task x vehicle: the cascaded baseline controller (agents/controllers,
 raw voltage interface); for each trained run given with --runs: its best model
@@ -12,6 +19,7 @@ seed + i), success is the task's definition in `multirotor_gym.training.evaluate
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from agents.controllers import ControllerPolicy
@@ -20,9 +28,19 @@ from multirotor_gym.envs import ENV_IDS
 from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
 from multirotor_gym.training.train import load_policy, policy_fn
 
+LEGACY_OPTIONS = ("--episodes", "--vehicles", "--runs")
+
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    if not any(arg.split("=")[0] in LEGACY_OPTIONS for arg in sys.argv[1:]):
+        from multirotor_gym.benchmark import cli_main
+
+        sys.exit(cli_main(sys.argv[1:]))
+    legacy_table()
+
+
+def legacy_table() -> None:
+    parser = argparse.ArgumentParser(description="Success table of every task for controllers and trained runs.")
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=100_000)
     parser.add_argument("--vehicles", nargs="+", default=["quad_x", "hex"])
