@@ -1,6 +1,7 @@
 """Command line: ``multirotor-gym [--version | --list-envs] COMMAND ...`` with the
 commands ``train`` and ``evaluate`` (also scripts/train.py, scripts/evaluate.py) and
-``benchmark`` (`multirotor_gym.benchmark.cli_main`, which has its own options);
+``benchmark`` and ``identify`` (`multirotor_gym.benchmark.cli_main`,
+`multirotor_gym.identification.cli_main`, each with its own options);
 ``multirotor-gym --help`` and ``multirotor-gym COMMAND --help`` list the options
 with their defaults.
 
@@ -329,6 +330,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 EVALUATE_HELP = "evaluate a trained run on seeded episodes (needs the train extra)"
+IDENTIFY_HELP = (
+    "system identification (the paper's Sections IV-V): truth-model workflow or a flight log (see identify --help)"
+)
 BENCHMARK_HELP = "the controller benchmark: scenario suite, metrics, JSON results, report (see benchmark --help)"
 EVALUATE_DESCRIPTION = (
     "Evaluate a run written by train on seeded episodes: success, crash, tracking error and energy, as trained "
@@ -636,6 +640,7 @@ def _main_parser() -> argparse.ArgumentParser:
     )
     # Listed here for --help only: main() hands `benchmark ...` to its own parser (multirotor_gym.benchmark).
     commands.add_parser("benchmark", help=BENCHMARK_HELP, add_help=False)
+    commands.add_parser("identify", help=IDENTIFY_HELP, add_help=False)
     return p
 
 
@@ -645,7 +650,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             raise UsageError(PROG, f"--list-envs takes no command, got {args.command} (see {PROG} --help)")
         return _list_envs()
     if args.command is None:
-        raise UsageError(PROG, f"a command is needed: train, evaluate or benchmark (see {PROG} --help)")
+        raise UsageError(PROG, f"a command is needed: train, evaluate, benchmark or identify (see {PROG} --help)")
     return {"train": _train, "evaluate": _evaluate}[args.command](args)
 
 
@@ -655,11 +660,19 @@ def _benchmark(argv: list[str]) -> int:
     return cli_main(argv)
 
 
+def _identify(argv: list[str]) -> int:
+    from multirotor_gym.identification import cli_main
+
+    return cli_main(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``multirotor-gym`` (``argv`` without the program name; None: sys.argv[1:])."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["benchmark"]:  # its options, help and errors are its own (multirotor_gym.benchmark.cli)
         return _run("benchmark", lambda: argv[1:], _benchmark)
+    if argv[:1] == ["identify"]:  # likewise (multirotor_gym.identification)
+        return _run("identify", lambda: argv[1:], _identify)
     command = argv[0] if argv and argv[0] in ("train", "evaluate") else ""
 
     def parse() -> argparse.Namespace:

@@ -88,8 +88,17 @@ def test_benchmark_is_handed_to_its_own_command_line(capsys):
     assert "unrecognized arguments: --bogus" in one_error_line(capsys, "multirotor-gym benchmark")
 
 
+def test_identify_is_handed_to_its_own_command_line(capsys):
+    assert main(["identify", "truth", "--bogus"]) == 2
+    assert "--bogus" in one_error_line(capsys, "multirotor-gym identify")
+    assert main(["identify", "--help"]) == 0
+    assert "truth" in capsys.readouterr().out
+    assert main(["identify"]) == 2
+    assert "required: source" in one_error_line(capsys, "multirotor-gym identify")
+
+
 TOP_ERRORS = [
-    ([], "multirotor-gym", "a command is needed: train, evaluate or benchmark"),
+    ([], "multirotor-gym", "a command is needed: train, evaluate, benchmark or identify"),
     (["trian"], "multirotor-gym", "invalid choice: 'trian'"),
     (["--bogus"], "multirotor-gym", "unrecognized arguments: --bogus"),
     (["--list-envs", "train"], "multirotor-gym", "--list-envs takes no command"),

@@ -12,9 +12,22 @@ import argparse
 import sys
 
 
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line and exit 2 (cli_main), not argparse's usage + message
+        raise _UsageError(message)
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="multirotor-gym identify", description="System identification (paper Sec. IV-V)")
-    sub = ap.add_subparsers(dest="source", required=True)
+    ap = _Parser(
+        prog="multirotor-gym identify",
+        description="System identification (paper Sec. IV-V)",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    sub = ap.add_subparsers(dest="source", required=True, parser_class=_Parser)
     t = sub.add_parser("truth", help="the paper's workflow on the blade-element truth of the 14-inch quad")
     t.add_argument("--out", default="runs/identification", help="report folder (default: %(default)s)")
     t.add_argument("--block-size", type=int, default=300)
@@ -32,8 +45,15 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def cli_main(argv: list[str]) -> int:
-    """Entry point of ``multirotor-gym identify``; returns the exit status."""
-    args = _parser().parse_args(argv)
+    """Entry point of ``multirotor-gym identify``; returns the exit status (2 with one
+    line on stderr for a user error)."""
+    try:
+        args = _parser().parse_args(argv)
+    except _UsageError as exc:
+        print(f"multirotor-gym identify: error: {exc} (see multirotor-gym identify --help)", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help
+        return int(exc.code or 0)
     if args.source == "truth":
         from multirotor_gym.identification.report import truth_study
 
