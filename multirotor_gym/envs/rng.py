@@ -86,6 +86,18 @@ class BatchRandom(_Streams):
     def seed(self, index: int, seed: int | None) -> None:
         self.set_generator(index, np.random.default_rng(seed))
 
+    def snapshot(self, index: Sequence[int] | np.ndarray) -> list[tuple]:
+        """The state of the streams of envs ``index`` (generator state, buffered
+        normals, position), for `restore`: draws made in between are then undone."""
+        return [(self.generators[i].bit_generator.state, self._buffer[i].copy(), int(self._pos[i])) for i in index]
+
+    def restore(self, index: Sequence[int] | np.ndarray, snapshot: list[tuple]) -> None:
+        """Put the streams of envs ``index`` back to a `snapshot` of the same envs."""
+        for i, (state, buffer, pos) in zip(index, snapshot, strict=True):
+            self.generators[i].bit_generator.state = state
+            self._buffer[i] = buffer
+            self._pos[i] = pos
+
     def view(self, index: Sequence[int] | np.ndarray) -> _Streams:
         """Draws restricted to the envs ``index`` (in that order)."""
         return _Streams(self, np.asarray(index, dtype=np.int64))

@@ -258,9 +258,9 @@ class MultirotorVectorEnv(VectorEnv):
         their new episode is the one a single env reset after its last step starts
         (the reset sets every per-env quantity the step changed)."""
         a[pending] = 0.0  # ignored (the env is reset below)
-        saved = self._save_streams(pending)
+        saved = self.batch.sim.random.snapshot(pending)
         reward, terminated, truncated, reason = self.batch.step(a)
-        self._restore_streams(pending, saved)
+        self.batch.sim.random.restore(pending, saved)
         self.batch.reset(pending)
         reward[pending] = 0.0
         terminated[pending] = False
@@ -283,18 +283,6 @@ class MultirotorVectorEnv(VectorEnv):
         for key, value in info.items():
             if key.startswith("reward_"):
                 self._last_terms.setdefault(key, np.zeros_like(value))[done] = value[done]
-
-    def _save_streams(self, rows: np.ndarray) -> list[tuple]:
-        # The per-env streams of `BatchRandom` (envs.rng): generator state, buffered normals, position.
-        random = self.batch.sim.random
-        return [(random.generators[i].bit_generator.state, random._buffer[i].copy(), int(random._pos[i])) for i in rows]
-
-    def _restore_streams(self, rows: np.ndarray, saved: list[tuple]) -> None:
-        random = self.batch.sim.random
-        for i, (state, buffer, pos) in zip(rows, saved, strict=True):
-            random.generators[i].bit_generator.state = state
-            random._buffer[i] = buffer
-            random._pos[i] = pos
 
     def _reset_mask(self, options: dict[str, Any] | None) -> np.ndarray | None:
         if options is None:
