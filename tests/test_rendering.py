@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from multirotor_gym import get_vehicle
 from multirotor_gym.physics.state import euler_to_quat, make_state
 from multirotor_gym.rendering import CCW_COLOR, CW_COLOR, HumanWindow, MultirotorRenderer, plot_episode
+from multirotor_gym.rendering.renderer import TARGET_COLOR
 from multirotor_gym.vehicles import RotorRig
 
 PRESETS = ("quad_x", "quad_plus", "hex")
@@ -104,24 +105,123 @@ def test_returned_frame_is_a_copy():
     np.testing.assert_array_equal(first, keep)
 
 
-def test_chase_camera_follows_heading_and_fixed_does_not():
+@pytest.mark.parametrize("yaw", [0.0, 0.9, 2.6, -2.0])
+def test_chase_camera_sits_behind_the_heading(yaw):
+    """Seen from behind: a point ahead of the vehicle (along its heading) lands above the CG
+    in the image, a point to its right lands right of it, and the CG sits at the same pixel
+    wherever the vehicle is."""
+    spec = get_vehicle("quad_x")
+    chase = MultirotorRenderer(spec, camera="chase", legend=False)
+    position = np.array([3.0, -2.0, -4.0])
+    chase.render(_hover_state(spec, yaw=yaw, position=position))
+    ahead = np.array([np.cos(yaw), np.sin(yaw), 0.0]) * 0.3  # NED: north, east
+    right = np.array([-np.sin(yaw), np.cos(yaw), 0.0]) * 0.3
+    cg, front, side = chase.project(np.stack([position, position + ahead, position + right]))
+    assert front[1] < cg[1] - 5 and abs(front[0] - cg[0]) < 1.0  # up the image, not sideways
+    assert side[0] > cg[0] + 20 and abs(side[1] - cg[1]) < 5.0  # to the right
+    elsewhere = MultirotorRenderer(spec, camera="chase", legend=False)
+    elsewhere.render(_hover_state(spec, yaw=yaw + 1.0, position=(-7.0, 5.0, -1.0)))
+    np.testing.assert_allclose(elsewhere.project(np.array([-7.0, 5.0, -1.0])), cg, atol=1e-6)
+
+
+def test_chase_camera_shows_yaw_against_the_world():
+    """The chase cube turns with the heading, so a pure yaw must still show: the north arrow
+    on the floor (and any world-fixed target) turns with it."""
     spec = get_vehicle("quad_x")
     chase = MultirotorRenderer(spec, camera="chase", legend=False)
     a = chase.render(_hover_state(spec, yaw=0.0))
     b = chase.render(_hover_state(spec, yaw=np.pi / 2))
-    # Seen from behind, a pure yaw changes only the box and ticks around it,
-    # so the frames differ (the camera turned).
     assert np.count_nonzero(np.any(a != b, axis=-1)) > 100
+    target = np.array([0.3, 0.0, -1.5])  # 0.3 m north of the CG
+    chase.render(_hover_state(spec, yaw=0.0), target=target)
+    straight = chase.project(target)
+    chase.render(_hover_state(spec, yaw=np.pi / 2), target=target)  # facing east: north is on the left
+    left = chase.project(target)
+    cg = chase.project(np.array([0.0, 0.0, -1.5]))
+    assert straight[1] < cg[1] - 5 and left[0] < cg[0] - 20
 
+
+def test_projection_matches_the_drawn_target():
+    """`project` is where things are drawn: the target marker's pixels centre on it."""
+    spec = get_vehicle("quad_x")
+    for camera, target in (("fixed", np.array([1.0, -0.4, -1.8])), ("chase", np.array([0.8, 0.5, -1.7]))):
+        renderer = MultirotorRenderer(spec, camera=camera, legend=False)
+        frame = renderer.render(_hover_state(spec, yaw=0.7, position=(0.5, 0.3, -1.5)), target=target)
+        diff = np.abs(frame.astype(int) - _rgb255(TARGET_COLOR)[None, None, :])
+        rows, cols = np.nonzero(np.all(diff <= 30, axis=-1))
+        assert len(rows) > 10
+        np.testing.assert_allclose([cols.mean(), rows.mean()], renderer.project(target), atol=2.0)
+    with pytest.raises(RuntimeError, match="render"):
+        MultirotorRenderer(spec).project(np.zeros(3))
+    with pytest.raises(ValueError, match="points"):
+        renderer.project(np.zeros((4, 2)))
+
+
+def test_fixed_camera_starts_on_the_target_and_keeps_an_explicit_center():
+    spec = get_vehicle("quad_x")
     fixed = MultirotorRenderer(spec, camera="fixed", view_radius=4.0, legend=False)
     target = np.array([2.0, 1.0, -3.0])
-    fixed.render(_hover_state(spec), target=target)
+    fixed.render(_hover_state(spec, position=(1.0, 0.0, -2.0)), target=target)  # near the target
     assert fixed.ax.get_xlim3d() == pytest.approx((1.0 - 4.0, 1.0 + 4.0))  # east = target y
+    assert fixed.ax.get_ylim3d() == pytest.approx((2.0 - 4.0, 2.0 + 4.0))  # north = target x
     assert fixed.ax.get_zlim3d() == pytest.approx((3.0 - 4.0, 3.0 + 4.0))  # altitude = -z
-    # The box stays where the first target put it, wherever the vehicle goes.
-    fixed.render(_hover_state(spec, position=(10.0, -5.0, -8.0)), target=target + 3.0)
-    assert fixed.ax.get_xlim3d() == pytest.approx((-3.0, 5.0))
-    assert fixed.ax.get_ylim3d() == pytest.approx((-2.0, 6.0))  # north = target x
+    # Vehicle too far from the target for both to fit: the cube goes to the vehicle.
+    far = MultirotorRenderer(spec, camera="fixed", view_radius=2.0, legend=False)
+    far.render(_hover_state(spec, position=(-6.0, 4.0, -1.0)), target=target)
+    assert far.ax.get_xlim3d() == pytest.approx((4.0 - 2.0, 4.0 + 2.0))
+    # An explicit centre never moves, wherever the vehicle goes.
+    pinned = MultirotorRenderer(spec, camera="fixed", view_radius=4.0, center=(0.0, 0.0, -1.0), legend=False)
+    pinned.render(_hover_state(spec, position=(10.0, -5.0, -8.0)), target=target)
+    assert pinned.ax.get_xlim3d() == pytest.approx((-4.0, 4.0))
+    assert pinned.ax.get_zlim3d() == pytest.approx((-3.0, 5.0))
+
+
+@pytest.mark.parametrize(("view_radius", "frames"), [(None, 40), pytest.param(1.5, 160, marks=pytest.mark.slow)])
+def test_fixed_camera_keeps_the_vehicle_in_frame(view_radius, frames):
+    """Over a flight that goes 14 m north, 9 m east and back, and 5 m up, the CG and every
+    rotor hub project inside the image on every frame, and the cube moves on at most a
+    third of them (the others are drawn on the stored background), at 0.1-0.5 m a frame."""
+    spec = get_vehicle("quad_x")
+    width, height = 200, 160
+    fixed = MultirotorRenderer(spec, width=width, height=height, camera="fixed", view_radius=view_radius)
+    t = np.linspace(0.0, 1.0, frames)
+    path = np.stack([14.0 * t + 2.0 * np.sin(6 * t), 9.0 * np.sin(np.pi * t), -1.0 - 5.0 * t**2], axis=1)
+    limits = set()
+    for k, p in enumerate(path):
+        yaw = 3.0 * t[k]
+        fixed.render(_hover_state(spec, yaw=yaw, position=p), target=np.array([0.0, 0.0, -1.5]))
+        hubs = (
+            p
+            + spec.rotor_positions
+            @ np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]]).T
+        )
+        pixels = fixed.project(np.vstack([p, hubs]))
+        assert np.all((pixels >= 0) & (pixels <= [width, height])), f"out of frame at step {k}: {pixels[0]}"
+        limits.add((fixed.ax.get_xlim3d(), fixed.ax.get_ylim3d(), fixed.ax.get_zlim3d()))
+    assert 2 <= len(limits) <= frames // 3
+
+
+@pytest.mark.parametrize("camera", CAMERAS)
+def test_layers_draw_the_picture_a_full_redraw_draws(camera):
+    """blit=True (stored background, moving artists drawn on it) against blit=False (the whole
+    figure every frame), over frames that move, turn, re-frame the fixed cube and change
+    the overlays: the same pixels, up to compositing rounding."""
+    spec = get_vehicle("hex")
+    fast = MultirotorRenderer(spec, width=240, height=200, camera=camera)
+    full = MultirotorRenderer(spec, width=240, height=200, camera=camera, blit=False)
+    ref = np.stack([np.linspace(0, 2, 10), np.linspace(0, 1, 10), np.full(10, -2.0)], axis=1)
+    frames = [
+        (dict(roll=0.1), (0.0, 0.0, -1.5), None),
+        (dict(pitch=-0.3, yaw=0.5), (0.2, 0.1, -1.6), ref),
+        (dict(yaw=2.0), (6.0, -1.0, -2.0), ref),  # far: the fixed cube jumps
+        (dict(roll=-0.2, yaw=2.1), (6.1, -1.0, -2.1), None),
+    ]
+    for k, (angles, position, reference) in enumerate(frames):
+        kwargs = dict(target=np.array([1.0, 0.5, -2.0]), trail=ref[: k + 2], reference=reference, text=f"k = {k}")
+        a = fast.render(_hover_state(spec, position=position, **angles), **kwargs)
+        b = full.render(_hover_state(spec, position=position, **angles), **kwargs)
+        diff = np.abs(a.astype(int) - b)
+        assert diff.max() <= 2 and np.count_nonzero(diff.max(axis=-1)) <= 20, f"frame {k}"
 
 
 def test_optional_overlays_change_frame():
@@ -178,6 +278,8 @@ def test_bad_inputs_raise_clear_errors():
         MultirotorRenderer(spec, height=12.5)
     with pytest.raises(ValueError, match="view_radius"):
         MultirotorRenderer(spec, view_radius=-1.0)
+    with pytest.raises(ValueError, match="blit"):
+        MultirotorRenderer(spec, blit="yes")
 
 
 @pytest.mark.slow
