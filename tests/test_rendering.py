@@ -6,6 +6,7 @@ import subprocess
 import sys
 import warnings
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgb
@@ -13,7 +14,15 @@ from matplotlib.figure import Figure
 
 from multirotor_gym import get_vehicle
 from multirotor_gym.physics.state import euler_to_quat, make_state
-from multirotor_gym.rendering import CCW_COLOR, CW_COLOR, HumanWindow, MultirotorRenderer, plot_episode
+from multirotor_gym.rendering import (
+    CCW_COLOR,
+    CW_COLOR,
+    FrameSkipRecordVideo,
+    HumanWindow,
+    MultirotorRenderer,
+    frame_skip,
+    plot_episode,
+)
 from multirotor_gym.rendering.renderer import TARGET_COLOR
 from multirotor_gym.vehicles import RotorRig
 
@@ -365,3 +374,115 @@ def test_no_warnings_when_rendering():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         MultirotorRenderer(spec, camera="fixed").render(_hover_state(spec), target=np.zeros(3))
+
+
+# ---------------------------------------------------------------- video
+def test_frame_skip_rate_and_errors():
+    assert frame_skip(100.0, 25.0) == (4, 25.0)
+    assert frame_skip(50.0, 25.0) == (2, 25.0)
+    every, fps = frame_skip(100.0, 30.0)  # 30 does not divide 100: the nearest whole skip
+    assert every == 3 and fps == pytest.approx(100.0 / 3.0)
+    assert frame_skip(100.0, 100.0) == (1, 100.0)
+    assert frame_skip(30.0, 25.0) == (1, 30.0)
+    for bad in (0.0, -5.0, float("nan"), float("inf"), True, "25"):
+        with pytest.raises(ValueError, match="fps"):
+            frame_skip(100.0, bad)
+    with pytest.raises(ValueError, match=r"fps must be in \(0, control_hz = 100\]"):
+        frame_skip(100.0, 120.0)
+    with pytest.raises(ValueError, match="control_hz"):
+        frame_skip(0.0, 25.0)
+
+
+class _CountRenders(gym.Wrapper):
+    """Counts render() calls and the control step each one came after."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.steps, self.rendered_at = 0, []
+
+    def reset(self, **kwargs):
+        self.steps = 0
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        self.steps += 1
+        return self.env.step(action)
+
+    def render(self):
+        self.rendered_at.append(self.steps)
+        return self.env.render()
+
+
+def _hover_env(control_hz=100.0, seconds=0.4):
+    env = gym.make(
+        "multirotor_gym/Hover-v0",
+        render_mode="rgb_array",
+        render_size=32,
+        control_hz=control_hz,
+        episode_seconds=seconds,
+        max_episode_steps=round(seconds * control_hz),
+    )
+    return _CountRenders(env)
+
+
+def _fly(env, seed=0):
+    from agents.controllers import ControllerPolicy
+
+    policy = ControllerPolicy(env.unwrapped.spec_vehicle, control_hz=1.0 / env.unwrapped.batch.sim.control_dt)
+    obs, _ = env.reset(seed=seed)
+    done, steps = False, 0
+    while not done:
+        obs, _, term, trunc, _ = env.step(policy(obs, env))
+        steps += 1
+        done = term or trunc
+    return steps
+
+
+@pytest.mark.parametrize(("control_hz", "fps", "every"), [(100.0, 25.0, 4), (50.0, 20.0, 2)])
+def test_frame_skip_video_renders_every_kth_step(tmp_path, control_hz, fps, every):
+    counter = _hover_env(control_hz)
+    env = FrameSkipRecordVideo(counter, str(tmp_path / "videos"), fps=fps, episode_trigger=lambda i: True)
+    assert env.every == every and env.frames_per_sec == pytest.approx(control_hz / every)
+    assert env.metadata["render_fps"] == pytest.approx(control_hz / every)
+    assert env.unwrapped.metadata["render_fps"] == round(control_hz)  # the env's own is untouched
+    steps = _fly(env)
+    assert steps == round(0.4 * control_hz)  # flew the whole episode
+    # Only the reset frame and every k-th step were drawn, none in between.
+    assert counter.rendered_at == list(range(0, steps + 1, every))
+    assert len(env.recorded_frames) == steps // every + 1
+    counter.rendered_at.clear()
+    _fly(env, seed=1)  # the count restarts at the reset
+    assert counter.rendered_at == list(range(0, steps + 1, every))
+    env.close()
+
+
+def test_frame_skip_video_every_and_bad_arguments(tmp_path):
+    env = FrameSkipRecordVideo(_hover_env(), str(tmp_path / "videos"), every=5)
+    assert env.every == 5 and env.frames_per_sec == pytest.approx(20.0)
+    for kwargs, field in (
+        (dict(every=0), "every"),
+        (dict(every=2.5), "every"),
+        (dict(fps=0.0), "fps"),
+        (dict(fps=400.0), "fps"),
+        (dict(fps=25.0, every=4), "fps or every"),
+    ):
+        with pytest.raises(ValueError, match=field):
+            FrameSkipRecordVideo(_hover_env(), str(tmp_path / "videos"), **kwargs)
+
+
+@pytest.mark.slow
+def test_frame_skip_video_file_plays_in_real_time(tmp_path):
+    """The mp4 holds one frame per 4 control steps and lasts as long as the flight did."""
+    from moviepy import VideoFileClip
+
+    folder = tmp_path / "videos"
+    env = FrameSkipRecordVideo(_hover_env(seconds=1.0), str(folder), fps=25.0, episode_trigger=lambda i: i == 0)
+    steps = _fly(env)
+    env.close()
+    (path,) = folder.glob("*.mp4")
+    with VideoFileClip(str(path)) as clip:
+        assert clip.fps == pytest.approx(25.0)
+        frames = sum(1 for _ in clip.iter_frames())
+        assert clip.size == [32, 32]
+    assert frames == steps // 4 + 1
+    assert frames / 25.0 == pytest.approx(steps / 100.0, abs=0.041)  # duration = episode + the reset frame
