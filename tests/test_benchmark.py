@@ -8,7 +8,7 @@ import pytest
 
 from multirotor_gym.benchmark import cli_main, get_suite, make_controller, run_suite
 from multirotor_gym.benchmark.protocol import Controller
-from multirotor_gym.benchmark.report import compare_table, results_table, write_report
+from multirotor_gym.benchmark.report import compact_table, compare_table, results_table, write_report
 from multirotor_gym.benchmark.runner import _json_safe, load_results, save_results
 from multirotor_gym.benchmark.scenario_env import make_scenario_env
 from multirotor_gym.benchmark.suite import describe_suite, select
@@ -108,7 +108,33 @@ def test_run_is_deterministic_by_seed_and_json_round_trips(tmp_path):
     assert "needs set_parameter" not in results_table([loaded])
 
 
-def test_set_parameter_scenarios_are_declared_but_skipped():
+def test_parameter_changes_in_flight():
+    from multirotor_gym.physics.params import PARAMETERS
+
+    def run_to(name, seconds, vehicle="quad_x"):
+        env = make_scenario_env(select("standard-v0", [name])[0], vehicle, 2)
+        env.reset(seed=0)
+        n = env.batch.num_rotors
+        for _ in range(int(round(seconds * 100))):
+            env.step(np.zeros((2, n), dtype=np.float32))
+        sim = env.batch.sim
+        return sim.params, sim.base_params, PARAMETERS.sized(N=n)
+
+    prm, base, layout = run_to("rotor-fault-70", 1.9, "hex")
+    assert np.array_equal(prm[:, layout.slice("rotor_effectiveness")], np.ones((2, 6)))
+    prm, base, layout = run_to("rotor-fault-70", 2.0, "hex")
+    assert np.allclose(prm[:, layout.slice("rotor_effectiveness")], [0.7, 1, 1, 1, 1, 1])
+    prm, base, layout = run_to("battery-sag", 1.0)  # halfway down the ramp to 60 %
+    assert np.allclose(prm[:, layout.start("voltage_max")], 0.8 * base[layout.start("voltage_max")])
+    prm, base, layout = run_to("payload-change", 2.5)
+    assert np.allclose(prm[:, layout.start("mass")], 1.2 * base[layout.start("mass")])
+    assert np.all(prm[:, layout.start("nu0")] > base[layout.start("nu0")])  # the inflow follows the weight
+
+
+def test_scenarios_needing_set_parameter_are_skipped_without_it(monkeypatch):
+    from multirotor_gym.envs.simulation import BatchedSimulation
+
+    monkeypatch.delattr(BatchedSimulation, "set_parameter")
     s = select("standard-v0", ["rotor-fault-70"])[0]
     with pytest.raises(NotImplementedError, match="set_parameter"):
         make_scenario_env(s, "quad_x", 1)
@@ -116,6 +142,7 @@ def test_set_parameter_scenarios_are_declared_but_skipped():
     assert r["scenarios"] == {}
     assert set(r["skipped"]) == {"battery-sag", "payload-change"}
     assert "needs set_parameter" in results_table([r])
+    assert "(needs set_parameter: declared, not run)" in describe_suite()
 
 
 def test_clear_errors_for_unknown_scenarios_and_wrong_shapes():
@@ -155,6 +182,8 @@ def test_report_and_cli(tmp_path, capsys):
     assert (tmp_path / "rep" / "traces_quad_x.png").is_file() and (tmp_path / "rep" / "metrics_quad_x.png").is_file()
     assert "| `step-yaw-90` | cascaded |" in report.read_text()
     assert "| `hover-hold` | success |" in compare_table(a, a)
+    compact = compact_table([a], "quad_x")
+    assert "| `step-yaw-90` | 100 %, " in compact and "| compute per control step |" in compact
     capsys.readouterr()
     assert (
         cli_main(

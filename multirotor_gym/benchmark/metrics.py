@@ -43,7 +43,7 @@ METRICS: dict[str, tuple[str, str]] = {
     "yaw_error_rms": ("deg", "RMS of the heading error"),
     "energy": ("J", "electrical energy drawn by the motors"),
     "peak_current": ("A", "largest motor current (any rotor, any time)"),
-    "saturation": ("%", "share of (step, rotor) commands at a voltage limit"),
+    "saturation": ("%", "share of (step, rotor) commands at or beyond a voltage limit in force"),
     "smoothness": ("-", "RMS of the per-step action change (actions in [-1, 1])"),
 }
 
@@ -178,6 +178,7 @@ class EpisodeArrays:
     success: bool
     step_signal: np.ndarray | None = None
     step: tuple[float, float, float] | None = None
+    saturated: np.ndarray | None = None  # (T, N) bool: the command at a voltage limit in force (else from actions)
 
 
 def position_error_norm(position, reference) -> np.ndarray:
@@ -217,7 +218,8 @@ def episode_metrics(ep: EpisodeArrays, window: float = 2.0) -> dict[str, float]:
         out["yaw_error_rms"] = math.degrees(rms(wrap_angle(ep.yaw_error)))
         out["energy"] = float(np.sum(ep.power) * ep.dt)
         out["peak_current"] = float(np.max(ep.current))
-        out["saturation"] = 100.0 * saturation_fraction(ep.actions)
+        sat = ep.saturated
+        out["saturation"] = 100.0 * (float(np.mean(sat)) if sat is not None else saturation_fraction(ep.actions))
         out["smoothness"] = action_smoothness(ep.actions)
     return out
 

@@ -85,6 +85,42 @@ def results_table(results: list[dict[str, Any]], vehicle: str | None = None) -> 
     return "\n".join(lines)
 
 
+def compact_table(results: list[dict[str, Any]], vehicle: str) -> str:
+    """Markdown: one row per scenario, one column per controller, each cell "success %,
+    position RMSE [m] (2 % settling time [s] for the step scenarios)"; the last row is
+    the controller's mean compute time per control step (all repeats in one call)."""
+    rows = [r for r in results if r["vehicle"] == vehicle]
+    if not rows:
+        return ""
+    try:
+        stepped = {s.name for s in get_suite(rows[0]["suite"]) if s.step is not None}
+    except ValueError:
+        stepped = set()
+    lines = ["| scenario | " + " | ".join(r["controller"] for r in rows) + " |", "|---" * (len(rows) + 1) + "|"]
+    for name in _scenario_order(rows):
+        cells = []
+        for r in rows:
+            if name not in r["scenarios"]:
+                why = r.get("skipped", {}).get(name, "")
+                cells.append("needs set_parameter" if "set_parameter" in why else "n/a")
+                continue
+            success = _fmt(_mean(r, name, "success"), 100.0, "{:.0f} %")
+            cell = f"{success}, {_fmt(_mean(r, name, 'position_rmse'), 1.0, '{:.3f}')}"
+            crash = _mean(r, name, "crash")
+            if math.isfinite(crash) and crash > 0:
+                cell += f", {100 * crash:.0f} % crash"
+            if name in stepped:
+                cell += f" ({_fmt(_mean(r, name, 'settling_time'), 1.0, '{:.2f} s')})"
+            cells.append(cell)
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    ms = []
+    for r in rows:
+        t = [s["timing"]["compute_ms_per_step"] for s in r["scenarios"].values()]
+        ms.append(f"{np.mean(t):.2f} ms" if t else "-")
+    lines.append("| compute per control step | " + " | ".join(ms) + " |")
+    return "\n".join(lines)
+
+
 def compare_table(a: dict[str, Any], b: dict[str, Any]) -> str:
     """Markdown table: for each scenario both ran, every headline metric of A, B and B - A."""
     la = f"{a['controller']} ({a['vehicle']})"
@@ -244,7 +280,7 @@ def write_report(results: list[dict[str, Any]], out: str | Path, plots: bool = T
         raise ValueError(f"results of different suites cannot share a report: {sorted(suites)}")
     parts = [f"# Controller benchmark: {results[0]['suite']}", "", header(results), ""]
     for vehicle in sorted({r["vehicle"] for r in results}):
-        parts += [f"## {vehicle}", "", results_table(results, vehicle), ""]
+        parts += [f"## {vehicle}", "", compact_table(results, vehicle), "", results_table(results, vehicle), ""]
         if plots:
             traces = plot_traces(results, vehicle, out / f"traces_{vehicle}.png")
             bars = plot_metric_bars(results, vehicle, out / f"metrics_{vehicle}.png")

@@ -92,6 +92,7 @@ def _fly(scenario, controller, env, repeats, seed):
         "yaw_ref": np.zeros((T, B)),
         "airspeed": np.zeros((T, B)),
         "actions": np.zeros((T, B, n)),
+        "saturated": np.zeros((T, B, n), dtype=bool),
         "current": np.zeros((T, B, n)),
         "power": np.zeros((T, B)),
     }
@@ -121,6 +122,8 @@ def _fly(scenario, controller, env, repeats, seed):
         rec["yaw_ref"][k] = ref["yaw"]
         rec["airspeed"][k] = np.linalg.norm(sim.air_velocity, axis=1)
         rec["actions"][k] = np.clip(actions, -1.0, 1.0)
+        vmin, vmax = sim.voltage_limits()  # in force now (a sagging battery lowers V_max)
+        rec["saturated"][k] = (sim.voltage >= vmax[:, None] - 1e-3) | (sim.voltage <= vmin[:, None] + 1e-3)
         rec["current"][k] = sim.current
         rec["power"][k] = sim.power
     t = dt * np.arange(1, T + 1)
@@ -160,6 +163,7 @@ def _fly(scenario, controller, env, repeats, seed):
             success=_held(flags, dt, scenario.window),
             step_signal=signal,
             step=step,
+            saturated=rec["saturated"][sl],
         )
         episodes.append(episode_metrics(ep, scenario.window))
     L0 = int(length[0])

@@ -46,6 +46,31 @@ def _perturbed(scenario: Scenario, states: np.ndarray, rng) -> np.ndarray:
 class _ScenarioMixin:
     scenario: Scenario
 
+    def advance(self):
+        super().advance()
+        self._apply_changes()
+
+    def _apply_changes(self):
+        """The scenario's parameter changes at the time just reached (`BatchedSimulation.set_parameter`)."""
+        if not self.scenario.changes:
+            return
+        from multirotor_gym.physics.params import PARAMETERS
+
+        sim = self.sim
+        layout = PARAMETERS.sized(N=sim.num_rotors)
+        t = float(sim.time[0])
+        for t0, t1, name, factor, rotor in self.scenario.changes:
+            if t < t0 - 1e-9:
+                continue
+            ramp = 1.0 if t1 <= t0 else min(1.0, (t - t0) / (t1 - t0))
+            value = sim.base_params[layout.slice(name)].copy()
+            scale = 1.0 + (factor - 1.0) * ramp
+            if rotor is None:
+                value *= scale
+            else:
+                value[rotor] *= scale
+            sim.set_parameter(np.arange(sim.num_envs), name, value)
+
     def _hover_speeds(self) -> np.ndarray:
         from multirotor_gym.physics.trim import trim
 
@@ -130,6 +155,7 @@ class _ForwardScenarioTask(_ScenarioMixin, ForwardFlightTask):
 
     def advance(self):
         self._set_command(np.arange(self.sim.num_envs))
+        self._apply_changes()
 
 
 _TASKS = {"hover": _HoverScenarioTask, "trajectory": _TrajectoryScenarioTask, "forward": _ForwardScenarioTask}

@@ -79,7 +79,12 @@ class Scenario:
         tolerance: success: |position error| below this [m] over the last ``window`` s
             (forward kind: altitude error; see `success_rule`).
         window: the success and steady-state window [s].
-        needs: a missing engine feature ("set_parameter"): the scenario is declared but cannot run.
+        changes: parameter changes in flight, each (t0, t1, field, factor, rotor): the field of
+            `multirotor_gym.physics.params.PARAMETERS` is scaled by a factor going linearly from 1
+            at t0 to ``factor`` at t1 (t0 == t1: a step) [s]; ``rotor`` (an index) scales only
+            that rotor's entry of a per-rotor field (None: the whole field).
+        needs: an engine feature the scenario uses ("set_parameter": `BatchedSimulation.set_parameter`);
+            where this version lacks it the scenario is declared but cannot run.
     """
 
     name: str
@@ -103,6 +108,7 @@ class Scenario:
     heading_tolerance_deg: float = 5.0
     window: float = 2.0
     perturbation: Perturbation = field(default_factory=Perturbation)
+    changes: tuple[tuple[float, float, str, float, int | None], ...] = ()
     needs: str | None = None
 
     @property
@@ -112,13 +118,15 @@ class Scenario:
 
     def check_runnable(self) -> None:
         """NotImplementedError when the scenario needs an engine feature this version lacks."""
-        if self.needs == "set_parameter":
+        from multirotor_gym.envs.simulation import BatchedSimulation
+
+        if self.needs == "set_parameter" and not hasattr(BatchedSimulation, "set_parameter"):
             raise NotImplementedError(
                 f"scenario {self.name!r} needs BatchedSimulation.set_parameter (a parameter change in "
                 "mid-flight), which this version of multirotor_gym does not have; it is declared in the "
                 "suite and runs once the simulation offers it"
             )
-        if self.needs:
+        if self.needs not in (None, "set_parameter"):
             raise NotImplementedError(f"scenario {self.name!r} needs {self.needs}")
 
     def airspeed_command(self, t) -> np.ndarray:
@@ -331,22 +339,27 @@ def _standard_v0() -> tuple[Scenario, ...]:
             "Hold the target; rotor 1 drops to 70 % effectiveness at t = 2 s.",
             duration=8.0,
             tolerance=0.3,
-            wind_doc="rotor 1 at 70 % effectiveness from t = 2 s",
+            wind_doc="rotor 1 (index 0) at 70 % effectiveness (its thrust, moments and drag torque) from t = 2 s",
+            changes=((2.0, 2.0, "rotor_effectiveness", 0.7, 0),),
             needs="set_parameter",
         ),
         Scenario(
             "battery-sag",
-            "Hold the target while the battery voltage sags linearly by 15 % over the flight.",
-            duration=10.0,
-            wind_doc="battery voltage (voltage_max) 100 % -> 85 % linearly",
+            "2 m climb while the battery sags to 60 % (voltage_max) over the first 2 s.",
+            duration=8.0,
+            start_offset=(0.0, 0.0, 2.0),
+            step=("altitude", 0.0, 8.0, 10.0),
+            wind_doc="voltage_max 100 % -> 60 % linearly over 0-2 s, then held",
+            changes=((0.0, 2.0, "voltage_max", 0.6, None),),
             needs="set_parameter",
         ),
         Scenario(
             "payload-change",
-            "Hold the target; the mass grows by 20 % (a payload picked up) at t = 2 s.",
+            "Hold the target; the mass grows by 20 % (a payload picked up at the CG) at t = 2 s.",
             duration=8.0,
             tolerance=0.3,
-            wind_doc="mass +20 % at t = 2 s",
+            wind_doc="mass +20 % at t = 2 s (inertia unchanged)",
+            changes=((2.0, 2.0, "mass", 1.2, None),),
             needs="set_parameter",
         ),
     ]
@@ -384,7 +397,11 @@ def describe_suite(name: str = "standard-v0") -> str:
     ]
     for s in get_suite(name):
         d = s.summary()
-        note = " (needs set_parameter: declared, not run)" if s.needs else ""
+        note = ""
+        try:
+            s.check_runnable()
+        except NotImplementedError:
+            note = " (needs set_parameter: declared, not run)"
         rows.append(
             f"| `{s.name}`{note} | {d['initial']} | {d['reference']} | {d['disturbance']} | "
             f"{d['duration']} | {d['success']} |"
