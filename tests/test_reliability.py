@@ -160,8 +160,7 @@ def _state(env):
         "prev": batch.prev_action.copy(),
         "steps": batch.steps.copy(),
         "integral": batch.integral.copy(),
-        "rng": [g.bit_generator.state["state"]["state"] for g in rand.generators],
-        "pos": rand._pos.copy(),
+        "rng": [(s["state"]["state"], buffer.tobytes(), pos) for s, buffer, pos in rand.snapshot(range(rand.num_envs))],
     }
     inner = env
     while inner is not env.unwrapped:
@@ -336,7 +335,7 @@ def test_forward_flight_airspeed_penalty_is_capped():
         env.batch.sim.update_derived()
         _, reward, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
         assert not terminated
-        error = np.linalg.norm(task._air_error()[0])
+        error = np.linalg.norm(task.air_velocity_error()[0])
         costs.append((error, info["reward_airspeed"]))
         assert reward > -env.batch.weights["crash"]
     (small, small_cost), (large, large_cost) = costs
@@ -355,9 +354,9 @@ def test_waypoint_progress_loss_is_capped_per_step():
         away = -task.position_error()[0] / np.linalg.norm(task.position_error()[0])
         sim.state[0, 3:6] = 20.0 * (sim.rotation[0].T @ away)  # body velocity of 20 m/s away from the waypoint
         sim.update_derived()
-        before = task._course_left.copy()
+        before = task.course_left.copy()
         _, reward, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
-        lost = float(task._course_left[0] - before[0])
+        lost = float(task.course_left[0] - before[0])
         assert not terminated and lost > 0.15
         if expected is None:
             assert info["reward_progress"] == pytest.approx(-10.0 * lost)

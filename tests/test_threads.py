@@ -158,12 +158,14 @@ import json, sys, time
 from multirotor_gym.threads import configure_threads
 settings = configure_threads(torch_threads=int(sys.argv[1]))
 import gymnasium as gym
+import numpy as np
 import torch
 from multirotor_gym.physics import kernels
 env = gym.make_vec("multirotor_gym/Hover-v0", num_envs=256, vectorization_mode="vector_entry_point")
 env.reset(seed=0)
 sim = env.unwrapped.batch.sim
-args = (sim.state.copy(), sim.voltage, sim.wind_world, sim.params, sim.physics_dt, sim.substeps, sim._work)
+work = np.empty((sim.num_envs, 5, sim.state.shape[1]))  # the RK4 stages' scratch (physics.kernels)
+args = (sim.state.copy(), sim.voltage, sim.wind_world, sim.params, sim.physics_dt, sim.substeps, work)
 x, w = torch.randn(1024, 128), torch.randn(128, 128)
 
 def cpu_per_call(fn, pause, calls=60):

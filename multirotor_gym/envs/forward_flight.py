@@ -159,7 +159,8 @@ class ForwardFlightTask(Task):
         ref["position"] = np.where(np.arange(3) == 2, -ALTITUDE, np.nan) * np.ones((self.sim.num_envs, 1))
         return ref
 
-    def _air_error(self):
+    def air_velocity_error(self) -> np.ndarray:
+        """Per env: air velocity minus the commanded one, world NED (B, 3) [m/s]."""
         return self.sim.velocity_world - self.sim.wind_world - self.velocity_ref
 
     def _heading_error(self):
@@ -172,7 +173,7 @@ class ForwardFlightTask(Task):
         return np.concatenate(
             [
                 self.to_observation_frame(self.velocity_ref)[:, :2],
-                self.to_observation_frame(self._air_error()),
+                self.to_observation_frame(self.air_velocity_error()),
                 np.sin(d)[:, None],
                 np.cos(d)[:, None],
             ],
@@ -181,10 +182,14 @@ class ForwardFlightTask(Task):
 
     def reward_terms(self):
         # Capped like the common terms: the penalty of a step survived stays above the crash penalty.
-        return {"airspeed": np.minimum(np.linalg.norm(self._air_error(), axis=1), AIRSPEED_ERROR_CAP)}
+        return {"airspeed": np.minimum(np.linalg.norm(self.air_velocity_error(), axis=1), AIRSPEED_ERROR_CAP)}
 
     def success(self, error, rate):
-        return (np.linalg.norm(self._air_error(), axis=1) < 1.0) & (error < 0.5) & self.heading_held(HEADING_TOLERANCE)
+        return (
+            (np.linalg.norm(self.air_velocity_error(), axis=1) < 1.0)
+            & (error < 0.5)
+            & self.heading_held(HEADING_TOLERANCE)
+        )
 
 
 class ForwardFlightEnv(MultirotorEnv):

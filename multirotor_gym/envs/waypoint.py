@@ -99,7 +99,8 @@ class WaypointTask(Task):
         self._reached = np.zeros(B)
         # rest[b, j]: course length from waypoint j to the last one (0 for the last).
         self._rest = np.zeros((B, num_waypoints + 1))
-        self._course_left = np.zeros(B)
+        #: Per env: distance still to fly [m], to the current waypoint and along the legs after it.
+        self.course_left = np.zeros(B)
         self._progress = np.zeros(B)
 
     def block_sizes(self):
@@ -130,7 +131,7 @@ class WaypointTask(Task):
         rest[:, : K - 1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
         self._rest[index] = rest
         states = initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
-        self._course_left[index] = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1) + rest[:, 0]
+        self.course_left[index] = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1) + rest[:, 0]
         self._progress[index] = 0.0
         return states
 
@@ -144,8 +145,8 @@ class WaypointTask(Task):
         # Course left: to the current waypoint, then along the legs. It does not jump
         # when a waypoint is reached (the target moves on by exactly one leg).
         left = np.linalg.norm(self.position_error(), axis=1) + self.bonus_offset()
-        self._progress = self._course_left - left
-        self._course_left = left
+        self._progress = self.course_left - left
+        self.course_left = left
 
     def bonus_offset(self):
         return self._rest[np.arange(self.sim.num_envs), self.current]
