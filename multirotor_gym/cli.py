@@ -557,7 +557,10 @@ def _record(config, model, normalize_obs, args) -> None:
         **config.env_kwargs,
     )
     if args.video:
-        env = gym.wrappers.RecordVideo(env, args.video, episode_trigger=lambda i: i == 0, disable_logger=True)
+        from multirotor_gym.rendering import FrameSkipRecordVideo
+
+        # Real time at 25 frames/s: every 4th control step at 100 Hz.
+        env = FrameSkipRecordVideo(env, args.video, fps=25.0, episode_trigger=lambda i: i == 0, disable_logger=True)
     obs, _ = env.reset(seed=args.seed)
     times, states, actions, rewards, targets = [], [], [], [], []
     done = False

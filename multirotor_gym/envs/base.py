@@ -88,6 +88,8 @@ class MultirotorEnv(gym.Env):
         self.batch.reset(np.array([0]))
         self._needs_reset = False
         self._trail.clear()
+        if self._renderer is not None:  # the fixed camera's framing and the chase heading start afresh
+            self._renderer.reset()
         self._trail.append(self.batch.sim.position[0].copy())
         info = self._info(None)
         if self.render_mode == "human":

@@ -7,6 +7,13 @@ Everything here draws on matplotlib Agg canvases built from
 state behind; only `HumanWindow` uses pyplot.
 """
 
+try:
+    import matplotlib  # noqa: F401
+except ModuleNotFoundError as exc:  # the bare install has no matplotlib
+    raise ModuleNotFoundError(
+        "rendering needs matplotlib: pip install 'multirotor-gym[render]'", name="matplotlib"
+    ) from exc
+
 from multirotor_gym.rendering.plotting import plot_episode
 from multirotor_gym.rendering.renderer import CCW_COLOR, CW_COLOR, HumanWindow, MultirotorRenderer
 from multirotor_gym.rendering.video import FrameSkipRecordVideo, frame_skip
