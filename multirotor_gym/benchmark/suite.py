@@ -157,7 +157,7 @@ class Scenario:
         """Initial condition, reference, disturbance and duration, in words (for the docs table)."""
         if self.kind == "hover":
             off = np.array(self.start_offset)
-            parts = [f"hover trim at target {_vec(off)} m" if off.any() else "hover trim at the target"]
+            parts = [f"hover trim at target + {_vec(off)} m" if off.any() else "hover trim at the target"]
             if self.start_yaw_deg:
                 parts.append(f"heading {self.start_yaw_deg:g} deg")
             if self.start_tilt_deg:
