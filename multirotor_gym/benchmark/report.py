@@ -231,7 +231,7 @@ def plot_metric_bars(results: list[dict[str, Any]], vehicle: str, path: str | Pa
     if not names:
         return None
     fig, axes = plt.subplots(
-        len(BAR_METRICS), 1, figsize=(max(8, 0.6 * len(names) * len(rows)), 2.4 * len(BAR_METRICS))
+        len(BAR_METRICS), 1, figsize=(min(18.0, max(8.0, 0.22 * len(names) * len(rows) + 3.0)), 2.2 * len(BAR_METRICS))
     )
     x = np.arange(len(names))
     width = 0.8 / len(rows)
