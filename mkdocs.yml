@@ -74,6 +74,9 @@ nav:
       - Wrappers and SB3 adapter: api/wrappers.md
       - Training: api/training.md
       - Controllers: api/controllers.md
+      - Benchmark: api/benchmark.md
+      - Identification: api/identification.md
+      - Rendering: api/rendering.md
 
 exclude_docs: |
   hooks.py
