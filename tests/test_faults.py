@@ -97,3 +97,30 @@ def test_set_parameter_rejects_bad_values_and_changes_nothing(name, value, messa
     np.testing.assert_array_equal(sim.params, before)
     with pytest.raises(ValueError, match=r"env indices in \[0, 2\)"):
         sim.set_parameter(2, "mass", 1.0)
+
+
+def test_env_option_weakens_a_rotor_in_every_episode():
+    import gymnasium as gym
+
+    import multirotor_gym  # noqa: F401
+
+    weak = gym.make("multirotor_gym/Hover-v0", rotor_effectiveness=[0.7, 1.0, 1.0, 1.0], randomize=0.1).unwrapped
+    healthy = gym.make("multirotor_gym/Hover-v0", randomize=0.1).unwrapped
+    layout = PARAMETERS.sized(N=4)
+    for seed in (0, 1):
+        for env in (weak, healthy):
+            env.reset(seed=seed)
+        np.testing.assert_array_equal(weak.batch.sim.params[0, layout.slice("rotor_effectiveness")], [0.7, 1, 1, 1])
+        # Everything else is the same draw of the randomized parameters.
+        other = np.ones(layout.size, dtype=bool)
+        other[layout.slice("rotor_effectiveness")] = False
+        np.testing.assert_array_equal(weak.batch.sim.params[0, other], healthy.batch.sim.params[0, other])
+    action = np.zeros(4)
+    for _ in range(20):  # the same commands: the weak rotor's side drops, a body rate builds up
+        weak.step(action)
+        healthy.step(action)
+    assert np.linalg.norm(weak.batch.sim.rates[0] - healthy.batch.sim.rates[0]) > 0.1
+    with pytest.raises(ValueError, match=r"rotor_effectiveness must be finite and in \[0, 1\]"):
+        gym.make("multirotor_gym/Hover-v0", rotor_effectiveness=1.2)
+    with pytest.raises(ValueError, match="rotor_effectiveness must be a number or 4 values"):
+        gym.make("multirotor_gym/Hover-v0", rotor_effectiveness=[1.0, 1.0])

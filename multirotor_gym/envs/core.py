@@ -484,6 +484,9 @@ class EpisodeBatch:
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
         self.sim = BatchedSimulation(o.vehicle, num_envs, o.model, control_hz, physics_hz, wind_model, o.randomize)
+        self.rotor_effectiveness = o.rotor_effectiveness
+        if self.rotor_effectiveness is not None:  # checked now (set_parameter's one-line errors); applied per reset
+            self.sim.set_parameter(np.arange(num_envs), "rotor_effectiveness", self.rotor_effectiveness)
         self.max_steps = max(1, int(round(seconds * control_hz)))
         self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
         self.obs_noise = obs_noise
@@ -546,6 +549,8 @@ class EpisodeBatch:
         index = np.asarray(index, dtype=np.int64)
         states = self.task.sample_episode(index, self.sim.random.view(index))
         self.sim.reset_envs(index, states)
+        if self.rotor_effectiveness is not None:
+            self.sim.set_parameter(index, "rotor_effectiveness", self.rotor_effectiveness)
         self.prev_action[index] = 0.0
         self.steps[index] = 0
         self._held[index] = 0

@@ -43,6 +43,10 @@ class EnvOptions:
         reward_weights: overrides of the reward weights {term: weight}, each in [-1000, 1000].
         error_integral: None or 0 (off), or the time constant [s, <= 100] of a leaky integral of
             the position error appended to the observation.
+        rotor_effectiveness: actuator fault (ours): a factor in [0, 1] on each rotor's
+            aerodynamic loads, one number for every rotor or N values (e.g. [0.7, 1, 1, 1]:
+            rotor 1 gives 70 % of its forces, moments and drag torque); None: healthy.
+            Applied at every reset, after domain randomization.
     """
 
     vehicle: str | VehicleSpec | os.PathLike = "quad_x"
@@ -56,6 +60,7 @@ class EnvOptions:
     observation_frame: str = "world"
     reward_weights: dict[str, float] | None = None
     error_integral: float | None = None
+    rotor_effectiveness: float | tuple[float, ...] | list[float] | None = None
 
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvOptions:
