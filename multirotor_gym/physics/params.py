@@ -47,8 +47,13 @@ PARAMETERS = Layout(
         Field("rotor_y", "N", "m", "hub positions y_i"),
         Field("rotor_z", "N", "m", "hub positions z_i"),
         Field("spin", "N", "-", "spin direction sigma_i (+1 or -1, errata note)"),
-        Field("rotor_effectiveness", "N", "-", "ours: factor on rotor i's aerodynamic loads (1 healthy; "
-              "0.7 a rotor that gives 70 % of its forces, moments and drag torque)"),
+        Field(
+            "rotor_effectiveness",
+            "N",
+            "-",
+            "ours: factor on rotor i's aerodynamic loads (1 healthy; "
+            "0.7 a rotor that gives 70 % of its forces, moments and drag torque)",
+        ),
     ]
 )
 
