@@ -33,6 +33,14 @@ _RENDER_PARAMETERS = (
 )
 
 
+def check_rendering(camera: str, render_size: int) -> None:
+    """ValueError (one line naming the option and its range) for a bad ``camera`` or ``render_size``."""
+    if camera not in CAMERAS:
+        raise ValueError(f"camera must be one of {list(CAMERAS)}, got {camera!r}")
+    if isinstance(render_size, bool) or not isinstance(render_size, numbers.Integral) or not 16 <= render_size <= 4096:
+        raise ValueError(f"render_size must be an integer in [16, 4096] pixels, got {render_size!r}")
+
+
 class MultirotorEnv(gym.Env):
     """Single multirotor environment with per-rotor voltage actions (see module doc)."""
 
@@ -49,14 +57,7 @@ class MultirotorEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if camera not in CAMERAS:
-            raise ValueError(f"camera must be one of {list(CAMERAS)}, got {camera!r}")
-        if (
-            isinstance(render_size, bool)
-            or not isinstance(render_size, numbers.Integral)
-            or not 16 <= render_size <= 4096
-        ):
-            raise ValueError(f"render_size must be an integer in [16, 4096] pixels, got {render_size!r}")
+        check_rendering(camera, render_size)
         self.batch = EpisodeBatch(self.task_class, 1, **kwargs)
         self.spec_vehicle = self.batch.sim.spec
         self.render_mode = render_mode

@@ -26,7 +26,6 @@ envs of the mask alone, in every mode; with ``seed=s`` env i of the mask is seed
 from __future__ import annotations
 
 import inspect
-import numbers
 from collections import deque
 from typing import Any
 
@@ -36,7 +35,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from multirotor_gym.envs.base import CAMERAS, TRAIL_LENGTH
+from multirotor_gym.envs.base import TRAIL_LENGTH, check_rendering
 from multirotor_gym.envs.core import EpisodeBatch, Task
 from multirotor_gym.envs.options import env_signature
 
@@ -110,14 +109,7 @@ class MultirotorVectorEnv(VectorEnv):
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array' for the vector env, got {render_mode!r}")
-        if camera not in CAMERAS:
-            raise ValueError(f"camera must be one of {list(CAMERAS)}, got {camera!r}")
-        if (
-            isinstance(render_size, bool)
-            or not isinstance(render_size, numbers.Integral)
-            or not 16 <= render_size <= 4096
-        ):
-            raise ValueError(f"render_size must be an integer in [16, 4096] pixels, got {render_size!r}")
+        check_rendering(camera, render_size)
         if max_episode_steps is not None and (
             isinstance(max_episode_steps, bool)
             or not isinstance(max_episode_steps, (int, np.integer))
