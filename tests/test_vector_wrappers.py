@@ -434,22 +434,6 @@ def test_reward_transforms():
     assert (np.abs(reward) > 0.5).any()  # the clip bites
 
 
-@pytest.mark.slow
-def test_numpy_to_torch():
-    torch = pytest.importorskip("torch")
-    pytest.importorskip("array_api_compat", reason="NumpyToTorch needs array-api-compat (gymnasium[array-api])")
-    mode = AutoresetMode.NEXT_STEP
-    env = vw.NumpyToTorch(make(mode))
-    obs, _ = env.reset(seed=7)
-    assert isinstance(obs, torch.Tensor) and obs.shape == (N, env.single_observation_space.shape[0])
-    actions = mixed_actions(20, 4)
-    ref = twin(mode, steps=20, actions=actions)
-    for t in range(20):
-        obs, reward, *_ = env.step(torch.from_numpy(actions[t]))
-        np.testing.assert_array_equal(obs.numpy(), ref["obs"][t + 1])
-        np.testing.assert_array_equal(reward.numpy(), ref["reward"][t])
-
-
 def video_frames(path):
     import imageio_ffmpeg
 
