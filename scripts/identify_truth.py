@@ -1,4 +1,5 @@
-"""The paper's identification workflow (Sections IV-V) on the blade-element truth of the 14-inch quad.
+"""The paper's identification workflow (Sections IV-V) on the blade-element truth of the 14-inch quad:
+``multirotor-gym identify truth`` (same options), then the report printed.
 
     python scripts/identify_truth.py --out runs/identification
 
@@ -8,31 +9,19 @@ identified_quad_x.toml into --out; one progress line per stage on stderr.
 
 from __future__ import annotations
 
-import argparse
 import sys
+from pathlib import Path
 
-from multirotor_gym.identification.report import truth_study
+from multirotor_gym.identification import cli_main
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="runs/identification", help="report folder (default: %(default)s)")
-    ap.add_argument("--block-size", type=int, default=300)
-    ap.add_argument("--blocks", type=int, default=3)
-    ap.add_argument("--coverage-repeats", type=int, default=200)
-    ap.add_argument("--no-plots", action="store_true")
-    ap.add_argument("--seed", type=int, default=0)
-    a = ap.parse_args(argv)
-    res = truth_study(
-        a.out,
-        block_size=a.block_size,
-        n_blocks=a.blocks,
-        coverage_repeats=a.coverage_repeats,
-        plots=not a.no_plots,
-        seed=a.seed,
-    )
-    print((res["toml"].parent / "report.md").read_text(encoding="utf-8"))
-    return 0
+    argv = list(sys.argv[1:] if argv is None else argv)
+    status = cli_main(["truth", *argv])
+    out = Path(argv[argv.index("--out") + 1]) if "--out" in argv[:-1] else Path("runs/identification")
+    if status == 0 and (out / "report.md").is_file():
+        print((out / "report.md").read_text(encoding="utf-8"))
+    return status
 
 
 if __name__ == "__main__":
