@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -313,23 +313,17 @@ def _standard_v0() -> tuple[Scenario, ...]:
         ),
     ]
     mismatch = [
-        Scenario(
-            "mismatch-step",
-            "1 m step east with the controller designed on Model 3 (plant Model 1).",
-            start_offset=(0.0, -1.0, 0.0),
-            step=("east", 0.0, -1.0, 0.0),
+        # The lateral step and the airspeed steps again, the controller designed on Model 3.
+        replace(
+            hover[1],  # step-lateral-1m
+            name="mismatch-step",
+            description="1 m step east with the controller designed on Model 3 (plant Model 1).",
             design_model="model3",
         ),
-        Scenario(
-            "mismatch-forward",
-            "Airspeed steps 5 -> 10 -> 15 m/s with the controller designed on Model 3 (plant Model 1).",
-            kind="forward",
-            duration=18.0,
-            airspeed_schedule=((0.0, 5.0), (6.0, 10.0), (12.0, 15.0)),
-            step=("airspeed", 12.0, 10.0, 15.0),
-            tolerance=0.5,
-            heading_tolerance_deg=10.0,
-            window=1.0,
+        replace(
+            forward[0],
+            name="mismatch-forward",
+            description="Airspeed steps 5 -> 10 -> 15 m/s with the controller designed on Model 3 (plant Model 1).",
             design_model="model3",
         ),
     ]
