@@ -66,6 +66,18 @@ _OPENMP_WAIT_VARS = ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT", "KMP_BLOCKTIME")
 _OPENMP_LIBRARIES = ("libgomp", "libiomp", "libomp")
 
 _OUR_WAIT_VARS = {"OMP_WAIT_POLICY": "PASSIVE", "KMP_BLOCKTIME": "0"}
+#: Every environment variable that sets a thread setting here (ours and the libraries'):
+#: what a measurement in a fresh process clears to start from the defaults.
+THREAD_ENV_VARS = (
+    ENV_NUMBA_THREADS,
+    ENV_TORCH_THREADS,
+    ENV_THREADING_LAYER,
+    ENV_WAIT_POLICY,
+    *_OPENMP_WAIT_VARS,
+    "NUMBA_THREADING_LAYER",
+    "NUMBA_NUM_THREADS",
+    "OMP_NUM_THREADS",
+)
 _NUMBA_LAYER_WORDS = ("default", "safe", "threadsafe", "forksafe")
 
 # What apply_early_defaults found and did, per process.

@@ -280,20 +280,9 @@ def wait_for_quiet(limit: float, threshold: float = 0.25, seconds: int = 3) -> f
 
 
 def run_one(spec: dict, background: int, args) -> dict:
-    env = {
-        k: v
-        for k, v in os.environ.items()
-        if not k.startswith("MULTIROTOR_GYM_")
-        and k
-        not in (
-            "OMP_WAIT_POLICY",
-            "KMP_BLOCKTIME",
-            "GOMP_SPINCOUNT",
-            "NUMBA_THREADING_LAYER",
-            "NUMBA_NUM_THREADS",
-            "OMP_NUM_THREADS",
-        )
-    }
+    from multirotor_gym.threads import THREAD_ENV_VARS  # main() has put the tree on sys.path
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MULTIROTOR_GYM_") and k not in THREAD_ENV_VARS}
     env.update(spec["env"])
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
     waited = wait_for_quiet(args.wait_quiet) if args.wait_quiet > 0 else 0.0

@@ -16,15 +16,7 @@ import pytest
 from multirotor_gym import threads
 
 ROOT = Path(__file__).resolve().parents[1]
-_OURS = (threads.ENV_NUMBA_THREADS, threads.ENV_TORCH_THREADS, threads.ENV_THREADING_LAYER, threads.ENV_WAIT_POLICY)
-_CLEAR = _OURS + (
-    "OMP_WAIT_POLICY",
-    "KMP_BLOCKTIME",
-    "GOMP_SPINCOUNT",
-    "NUMBA_THREADING_LAYER",
-    "NUMBA_NUM_THREADS",
-    "OMP_NUM_THREADS",
-)
+_CLEAR = threads.THREAD_ENV_VARS
 
 # Configure, run the parallel RK4 kernel through the vector env (256 envs: above the
 # parallel threshold), then read everything back from the libraries.
