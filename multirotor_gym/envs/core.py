@@ -380,10 +380,6 @@ class Task:
         """(low, high) of each of the task's observation blocks."""
         return {}
 
-    @property
-    def extra_obs_dim(self) -> int:
-        return sum(f.size for f in Layout(self.observation_blocks).sized(**self.block_sizes()))
-
     def reward_terms(self) -> dict[str, np.ndarray]:
         """Task-specific penalties (positive numbers, weighted by `reward_weights`)."""
         return {}
