@@ -1,2 +1,2 @@
 """Agents that fly `multirotor_gym` vehicles: classical model-based baselines
-(`agents.controllers`) to compare learned policies against."""
+(`multirotor_gym.agents.controllers`) to compare learned policies against."""

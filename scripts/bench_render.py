@@ -28,7 +28,7 @@ import time
 import gymnasium as gym
 
 import multirotor_gym  # noqa: F401  (registers the ids)
-from agents.controllers import ControllerPolicy
+from multirotor_gym.agents.controllers import ControllerPolicy
 
 try:
     from multirotor_gym.rendering import FrameSkipRecordVideo

@@ -22,8 +22,8 @@ import argparse
 import sys
 import time
 
-from agents.controllers import ControllerPolicy
 from multirotor_gym import get_vehicle
+from multirotor_gym.agents.controllers import ControllerPolicy
 from multirotor_gym.envs import ENV_IDS
 from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
 from multirotor_gym.training.train import load_policy, policy_fn

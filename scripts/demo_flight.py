@@ -16,8 +16,8 @@ import argparse
 
 import numpy as np
 
-from agents.controllers import CascadedController
 from multirotor_gym import get_vehicle
+from multirotor_gym.agents.controllers import CascadedController
 from multirotor_gym.physics import electrical_power, step, trim
 from multirotor_gym.physics.state import POSITION
 

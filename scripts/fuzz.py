@@ -87,7 +87,7 @@ ACTION_MODES = {
 
 
 def _controller(env):
-    from agents.controllers import ControllerPolicy
+    from multirotor_gym.agents.controllers import ControllerPolicy
 
     base = env.unwrapped
     return ControllerPolicy(base.batch.sim.spec, control_hz=1.0 / base.batch.sim.control_dt)

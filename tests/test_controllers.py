@@ -1,4 +1,4 @@
-"""Closed-loop tests of the classical baselines in `agents.controllers`.
+"""Closed-loop tests of the classical baselines in `multirotor_gym.agents.controllers`.
 
 Every flight test integrates the real simulator (`multirotor_gym.physics.step`, RK4 at
 dt = 2 ms, 5 substeps per control step) with the controller at 100 Hz, driving the raw
@@ -13,14 +13,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.controllers import (
+from multirotor_gym import get_vehicle
+from multirotor_gym.agents.controllers import (
     CascadedController,
     ControlAllocator,
     RotorSpeedController,
     circle_reference,
     forward_flight_reference,
 )
-from multirotor_gym import get_vehicle
 from multirotor_gym.physics import euler_to_quat, make_state, quat_to_euler, quat_to_rotation, rotor_wrench, step, trim
 
 DT = 0.002

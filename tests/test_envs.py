@@ -473,7 +473,7 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     (on the distance to the current waypoint it would fall from ~0.7 to ~0.02), and
     the progress term adds up to 10 per metre of course flown, the course measured
     here from the waypoints and the positions."""
-    from agents.controllers import ControllerPolicy
+    from multirotor_gym.agents.controllers import ControllerPolicy
 
     venv = gym.make_vec("multirotor_gym/Waypoint-v0", num_envs=4, vectorization_mode="vector_entry_point")
     obs, _ = venv.reset(seed=0)

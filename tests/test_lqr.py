@@ -1,13 +1,13 @@
 """Linearisation of the full model (multirotor_gym.control.linearize) and the LQR baseline
-(agents.controllers.lqr): against the physics it linearises, and in closed loop on every preset."""
+(multirotor_gym.agents.controllers.lqr): against the physics it linearises, and in closed loop on every preset."""
 
 import numpy as np
 import pytest
 import scipy.linalg
 
 import multirotor_gym
-from agents.controllers.lqr import LQRController
 from multirotor_gym import get_vehicle, trim
+from multirotor_gym.agents.controllers.lqr import LQRController
 from multirotor_gym.control.linearize import (
     attitude_error,
     discretize,

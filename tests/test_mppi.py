@@ -1,10 +1,10 @@
-"""The MPPI baseline (agents.controllers.mppi): rollouts on the batched simulator."""
+"""The MPPI baseline (multirotor_gym.agents.controllers.mppi): rollouts on the batched simulator."""
 
 import numpy as np
 import pytest
 
-from agents.controllers.mppi import MPPIController
 from multirotor_gym import get_vehicle, trim
+from multirotor_gym.agents.controllers.mppi import MPPIController
 from multirotor_gym.physics import step
 
 TARGET = np.array([0.0, 0.0, -10.0])

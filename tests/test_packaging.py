@@ -94,10 +94,12 @@ def test_wheel_holds_the_license_the_recipes_and_every_module(wheel):
     text = wheel.read(license_name).decode()
     assert text == (ROOT / "LICENSE").read_text()
     assert text.startswith("MIT License") and "multirotor_gym developers" in text
-    shipped = [n for n in git_files("multirotor_gym", "agents") if n.endswith((".py", ".toml"))]
-    assert any(n.startswith("agents/hyperparams/") for n in shipped)
+    # The agents/ folder installs as multirotor_gym.agents (pyproject's package-dir).
+    shipped = [re.sub(r"^agents/", "multirotor_gym/agents/", n) for n in git_files("multirotor_gym", "agents")]
+    shipped = [n for n in shipped if n.endswith((".py", ".toml"))]
+    assert any(n.startswith("multirotor_gym/agents/hyperparams/") for n in shipped)
     assert sorted(set(shipped) - names) == []  # every tracked module and recipe is in the wheel
-    assert {n.split("/")[0] for n in names if ".dist-info/" not in n} == {"multirotor_gym", "agents"}
+    assert {n.split("/")[0] for n in names if ".dist-info/" not in n} == {"multirotor_gym"}  # no generic top-level name
     (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
     assert "multirotor-gym = multirotor_gym.cli:main" in wheel.read(entry_points).decode().splitlines()
 
@@ -150,14 +152,19 @@ def test_every_id_runs_in_a_fresh_process_without_the_optional_dependencies(tmp_
     assert "multirotor_gym" in imported and not imported & set(OPTIONAL)
 
 
-# The recipes read from an `agents` package that is a zip archive (whose ppo.toml has one
-# table more): a path computed from __file__ would not find them; importlib.resources does.
+# The recipes read from a package that is a zip archive (whose ppo.toml has one table more):
+# a path computed from __file__ would not find them; importlib.resources does.
 ZIPPED = """
 import json, pathlib, sys
-import agents
+import multirotor_gym
+
+# The compiled kernels cannot load from a zip (numba caches beside the source), so only
+# multirotor_gym.agents comes from the archive: its folder goes first on the package's path.
+multirotor_gym.__path__.insert(0, sys.argv[1] + "/multirotor_gym")
+import multirotor_gym.agents
 from multirotor_gym.training.config import HYPERPARAMS_DIR, load_hyperparams
 
-assert agents.__file__.startswith(sys.argv[1]) and not isinstance(HYPERPARAMS_DIR, pathlib.Path)
+assert multirotor_gym.agents.__file__.startswith(sys.argv[1]) and not isinstance(HYPERPARAMS_DIR, pathlib.Path)
 tables = {f"{algo} {env}": load_hyperparams(algo, env) for algo in ("PPO", "SAC", "TD3") for env in sys.argv[2:]}
 print(json.dumps(tables))
 """
@@ -165,14 +172,15 @@ print(json.dumps(tables))
 
 @pytest.mark.slow
 def test_recipes_are_package_data_read_with_importlib_resources(tmp_path):
-    archive = tmp_path / "agents.zip"
-    with zipfile.ZipFile(archive, "w") as z:
-        z.write(ROOT / "agents" / "__init__.py", "agents/__init__.py")
+    archive = tmp_path / "multirotor_gym.zip"
+    with zipfile.ZipFile(archive, "w") as z:  # multirotor_gym.agents as the wheel lays it out, zipped
+        for name in git_files("agents/__init__.py", "agents/controllers"):
+            z.write(ROOT / name, re.sub(r"^agents/", "multirotor_gym/agents/", name))
         for recipe in sorted((ROOT / "agents" / "hyperparams").glob("*.toml")):
             text = recipe.read_text() + ('\n["multirotor_gym/Zipped-v0"]\nn_envs = 7\n' if recipe.stem == "ppo" else "")
-            z.writestr(f"agents/hyperparams/{recipe.name}", text)
+            z.writestr(f"multirotor_gym/agents/hyperparams/{recipe.name}", text)
     ids = [*ENV_IDS, "multirotor_gym/Zipped-v0"]
-    done = run_python(ZIPPED, str(archive), *ids, cwd=tmp_path, pythonpath=f"{archive}{os.pathsep}{ROOT}")
+    done = run_python(ZIPPED, str(archive), *ids, cwd=tmp_path, pythonpath=str(ROOT))
     from_zip = json.loads(done.stdout)
     assert from_zip.pop("PPO multirotor_gym/Zipped-v0") == {"n_envs": 7}  # read from the archive
     expected = {f"{algo} {env}": load_hyperparams(algo, env) for algo in ("PPO", "SAC", "TD3") for env in ids}

@@ -9,8 +9,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents.controllers import CascadedController, ControllerPolicy
 from multirotor_gym import get_vehicle, list_vehicles
+from multirotor_gym.agents.controllers import CascadedController, ControllerPolicy
 from multirotor_gym.training.panel import (
     Condition,
     fixed_conditions,

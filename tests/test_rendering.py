@@ -426,7 +426,7 @@ def _hover_env(control_hz=100.0, seconds=0.4):
 
 
 def _fly(env, seed=0):
-    from agents.controllers import ControllerPolicy
+    from multirotor_gym.agents.controllers import ControllerPolicy
 
     policy = ControllerPolicy(env.unwrapped.spec_vehicle, control_hz=1.0 / env.unwrapped.batch.sim.control_dt)
     obs, _ = env.reset(seed=seed)

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import pytest
 
-from agents.controllers import ControllerPolicy
 from multirotor_gym import get_vehicle
+from multirotor_gym.agents.controllers import ControllerPolicy
 from multirotor_gym.training.evaluate import episode_metrics, run_episodes, success_window
 
 # closed-loop flights of every id and preset: the slow suite (`-m "not slow"` skips them)

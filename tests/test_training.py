@@ -157,8 +157,8 @@ def test_env_is_success_is_the_evaluation_success():
     that succeed, fail and crash."""
     import gymnasium as gym
 
-    from agents.controllers import ControllerPolicy
     from multirotor_gym import get_vehicle
+    from multirotor_gym.agents.controllers import ControllerPolicy
     from multirotor_gym.training.evaluate import success_window
 
     n = 16

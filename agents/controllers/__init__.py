@@ -14,12 +14,12 @@ per-rotor voltage interface of `multirotor_gym.physics.step`.
 Frames: world NED, body FRD, as everywhere in `multirotor_gym`.
 """
 
-from agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
-from agents.controllers.cascaded import CascadedController, desired_attitude
-from agents.controllers.env_policy import ControllerPolicy
-from agents.controllers.gains import CascadedGains
-from agents.controllers.position import PositionController, aerodynamic_force_estimate
-from agents.controllers.references import (
+from multirotor_gym.agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
+from multirotor_gym.agents.controllers.cascaded import CascadedController, desired_attitude
+from multirotor_gym.agents.controllers.env_policy import ControllerPolicy
+from multirotor_gym.agents.controllers.gains import CascadedGains
+from multirotor_gym.agents.controllers.position import PositionController, aerodynamic_force_estimate
+from multirotor_gym.agents.controllers.references import (
     airspeed_reference,
     circle_reference,
     forward_flight_reference,

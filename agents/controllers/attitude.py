@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agents.controllers._math import matvec, vee
+from multirotor_gym.agents.controllers._math import matvec, vee
 from multirotor_gym.vehicles.spec import VehicleSpec
 
 __all__ = ["GeometricAttitudeController", "attitude_error", "rotor_gyro_moment"]

@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.controllers._math import as_batch_state, broadcast_rows, matvec, normalize, rmatvec, rotation
-from agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
-from agents.controllers.gains import CascadedGains
-from agents.controllers.position import PositionController
+from multirotor_gym.agents.controllers._math import as_batch_state, broadcast_rows, matvec, normalize, rmatvec, rotation
+from multirotor_gym.agents.controllers.attitude import GeometricAttitudeController, attitude_error, rotor_gyro_moment
+from multirotor_gym.agents.controllers.gains import CascadedGains
+from multirotor_gym.agents.controllers.position import PositionController
 from multirotor_gym.control.allocation import ControlAllocator, RotorSpeedController
 from multirotor_gym.physics.models import DEFAULT_MODEL
 from multirotor_gym.physics.state import POSITION, RATES, ROTOR_SPEED, VELOCITY

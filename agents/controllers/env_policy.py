@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from agents.controllers.cascaded import CascadedController
+from multirotor_gym.agents.controllers.cascaded import CascadedController
 from multirotor_gym.physics.state import N_BODY, POSITION, QUATERNION, RATES, ROTOR_SPEED, VELOCITY, quat_multiply
 
 

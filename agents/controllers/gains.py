@@ -1,4 +1,4 @@
-"""Gains of `agents.controllers.CascadedController`, with the reasons for their values."""
+"""Gains of `multirotor_gym.agents.controllers.CascadedController`, with the reasons for their values."""
 
 from __future__ import annotations
 

@@ -23,7 +23,7 @@ governor: the linear law is asked for no more than it was designed for); the
 integral stops while a voltage saturates (anti-windup).
 
 Call ``controller(state, reference) -> voltages`` exactly like
-`agents.controllers.CascadedController` (state (B, 13+N), reference dict world NED).
+`multirotor_gym.agents.controllers.CascadedController` (state (B, 13+N), reference dict world NED).
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ class LQRController:
         gain and reference attitude per env, no integrator or governor): a function
         ``f(x, position, velocity, repeat) -> volts`` for states x (batch * repeat, 13+N)
         and world position and velocity references of the same rows. For rollouts
-        (agents.controllers.mppi), where it runs every planning step on many rows."""
+        (multirotor_gym.agents.controllers.mppi), where it runs every planning step on many rows."""
         n = self.spec.num_rotors
 
         def rows(key, width, default):

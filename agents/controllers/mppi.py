@@ -13,7 +13,7 @@ is applied and it is shifted by one step (warm start).
 
 Ancillary feedback (``feedback="lqr"``, the default): the sampled sequences are
 voltage *residuals* added to the hover/forward-flight LQR law of
-`agents.controllers.lqr` (trim and gain scheduled at the reference's airspeed,
+`multirotor_gym.agents.controllers.lqr` (trim and gain scheduled at the reference's airspeed,
 no integrator), both in the rollouts and on the vehicle. An open-loop voltage
 sequence on an unstable airframe with 70 ms motors diverges within the horizon
 unless thousands of samples are drawn; with the feedback each rollout stays near
@@ -38,7 +38,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from agents.controllers.lqr import LQRController, LQRWeights
+from multirotor_gym.agents.controllers.lqr import LQRController, LQRWeights
 from multirotor_gym.physics.dynamics import step_inplace
 from multirotor_gym.physics.models import DEFAULT_MODEL
 from multirotor_gym.physics.params import params_of
@@ -99,7 +99,7 @@ class MPPIController:
         self.substeps = int(substeps)
         self.feedback = feedback
         self.seed = seed
-        # The feedback law: the LQR of agents.controllers.lqr without integrators, designed
+        # The feedback law: the LQR of multirotor_gym.agents.controllers.lqr without integrators, designed
         # at the planning step (the rollouts hold each voltage over plan_dt).
         self.law = LQRController(
             self.spec, model=model, control_hz=1.0 / self.plan_dt, integral=False, weights=LQRWeights()

@@ -28,8 +28,8 @@ import math
 
 import numpy as np
 
-from agents.controllers._math import matvec
-from agents.controllers.gains import CascadedGains
+from multirotor_gym.agents.controllers._math import matvec
+from multirotor_gym.agents.controllers.gains import CascadedGains
 from multirotor_gym.control.allocation import model_coefficients
 from multirotor_gym.physics.models import DEFAULT_MODEL, airframe_active
 from multirotor_gym.vehicles.spec import VehicleSpec

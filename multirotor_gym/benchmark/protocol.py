@@ -24,8 +24,8 @@ can fly (`Controller.unsupported`: a policy trained on Hover-v0 flies the
 hover scenarios only).
 
 Adapters: `StateFeedback` (any ``f(state, reference) -> volts`` built per
-scenario, e.g. the cascaded controller, `agents.controllers.lqr.LQRController`
-and `agents.controllers.mppi.MPPIController`), `PolicyController` (an SB3
+scenario, e.g. the cascaded controller, `multirotor_gym.agents.controllers.lqr.LQRController`
+and `multirotor_gym.agents.controllers.mppi.MPPIController`), `PolicyController` (an SB3
 model with its observation normalisation; `PolicyController.from_run` loads a
 training run folder), and `make_controller`, which builds one from a name.
 """
@@ -165,19 +165,19 @@ class PolicyController(Controller):
 
 
 def _cascaded(spec, model, control_hz, num_envs, seed):
-    from agents.controllers import CascadedController
+    from multirotor_gym.agents.controllers import CascadedController
 
     return CascadedController(spec, control_hz=control_hz, model=model)
 
 
 def _lqr(spec, model, control_hz, num_envs, seed):
-    from agents.controllers.lqr import LQRController
+    from multirotor_gym.agents.controllers.lqr import LQRController
 
     return LQRController(spec, model=model, control_hz=control_hz)
 
 
 def _mppi(spec, model, control_hz, num_envs, seed):
-    from agents.controllers.mppi import MPPIController
+    from multirotor_gym.agents.controllers.mppi import MPPIController
 
     return MPPIController(spec, model=model, control_hz=control_hz, seed=seed)
 

@@ -50,7 +50,7 @@ else:  # pragma: no cover
 
 #: The versioned recipes, package data of the ``agents`` package (a folder of the source
 #: tree or of an installed wheel; a `Traversable`, which `load_hyperparams` reads).
-HYPERPARAMS_DIR: Traversable = resources.files("agents").joinpath("hyperparams")
+HYPERPARAMS_DIR: Traversable = resources.files("multirotor_gym.agents").joinpath("hyperparams")
 
 #: Keys of a hyperparameter table that configure training rather than the algorithm.
 TRAINING_KEYS = {

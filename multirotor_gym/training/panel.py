@@ -2,7 +2,7 @@
 
 `run_panel` evaluates a policy (``act(obs, venv)``, as for
 `multirotor_gym.training.evaluate`) and the cascaded baseline
-(`agents.controllers.CascadedController` through `ControllerPolicy`) on the same
+(`multirotor_gym.agents.controllers.CascadedController` through `ControllerPolicy`) on the same
 seeded episodes (episode i uses seed + i) of every condition of
 `panel_conditions`, and returns one `PanelRow` per condition; `format_panel`
 prints them as one table and `panel_json` as JSON. Success, crash and the error
@@ -51,7 +51,7 @@ instead (the same knowledge as the policy's training); ``baseline=None`` skips
 it. Under ``obs_noise=S`` the baseline, which reads the state rather than the
 observation, reads a state estimate with errors of the same std per entry in
 the corresponding physical quantities (`ControllerPolicy` ``state_noise``,
-mapping in `agents.controllers.env_policy`), drawn from a generator seeded with
+mapping in `multirotor_gym.agents.controllers.env_policy`), drawn from a generator seeded with
 the panel's first seed. Its attitude error is a random rotation with std
 `BASELINE_ATTITUDE_FACTOR` x S = S / sqrt(2) per axis: the observation's noise,
 S on each of the 9 rotation-matrix entries, holds that much attitude error per
@@ -205,7 +205,7 @@ def baseline_policy(kwargs: dict[str, Any], design_kwargs: dict[str, Any], noise
     """The cascaded baseline for a row run with resolved ``kwargs``, built for the
     vehicle and model of resolved ``design_kwargs``, reading a state estimate with
     the row's ``obs_noise`` as its std."""
-    from agents.controllers import ControllerPolicy
+    from multirotor_gym.agents.controllers import ControllerPolicy
 
     return ControllerPolicy(
         design_kwargs["vehicle"],
