@@ -33,6 +33,7 @@ from multirotor_gym.wind import (
     RandomHeading,
     WindModel,
     WindNotResetError,
+    WindRamp,
     WindSum,
     dryden_intensities,
     dryden_scale_lengths,
@@ -286,6 +287,7 @@ def _models():
         "gust_random": lambda: OneCosineGust((3.0, 0.0, 1.0), length=2.0, start_time=0.2, randomize=True),
         "severe": lambda: make_wind("severe"),
         "heading": lambda: RandomHeading(DrydenTurbulence("light", mean_wind=(5.0, 0.0, 0.0))),
+        "ramp": lambda: WindRamp(make_wind("moderate"), 0.3),
     }
 
 
@@ -624,3 +626,58 @@ def test_one_wind_instance_configures_independent_envs():
     np.testing.assert_array_equal(b_shared, b_fresh)
     assert np.abs(a_shared[:, -9:]).max() > 1.0  # the wind blew
     assert shared.num_envs is None  # the caller's instance was never reset
+
+
+# --------------------------------------------------------------------------- ramp
+
+
+def test_ramp_is_the_one_cosine_of_time_times_the_inner_wind_then_the_inner_wind():
+    dt, seconds, n = 0.02, 0.5, 40
+    ramped = _run(WindRamp(make_wind("severe"), seconds), 3, n=n, dt=dt)
+    inner = _run(make_wind("severe"), 3, n=n, dt=dt)  # the same seed: the same realisation underneath
+    t = dt * np.arange(n)  # the wind of step k is the wind at the start of its interval
+    s = np.where(t < seconds, (1.0 - np.cos(np.pi * t / seconds)) / 2.0, 1.0)
+    np.testing.assert_allclose(ramped, inner * s[:, None, None], rtol=1e-12, atol=0.0)
+    assert np.all(ramped[0] == 0.0) and np.array_equal(ramped[t >= seconds], inner[t >= seconds])
+
+
+def test_ramp_restarts_only_for_the_envs_that_reset():
+    dt, n, idx = 0.02, 40, np.array([1, 4])
+    part = _run(WindRamp(ConstantWind((5.0, 0.0, 0.0)), 0.2), 0, n=n, dt=dt, reset_at=30, reset_idx=idx)
+    others = np.setdiff1d(np.arange(16), idx)
+    np.testing.assert_array_equal(part[30:, others], 5.0 * np.array([1.0, 0.0, 0.0]) * np.ones((10, others.size, 3)))
+    np.testing.assert_array_equal(part[30, idx], 0.0)  # back to calm at their reset
+    np.testing.assert_allclose(part[35, idx, 0], 5.0 * (1.0 - np.cos(np.pi * 0.1 / 0.2)) / 2.0, rtol=1e-12)
+
+
+def test_ramp_checks_its_arguments():
+    with pytest.raises(ValueError, match=r"wind ramp seconds must be finite and in \[0, 60\]"):
+        WindRamp(ConstantWind((1.0, 0.0, 0.0)), -1.0)
+    with pytest.raises(TypeError, match="model must be a WindModel"):
+        WindRamp("moderate", 1.0)
+
+
+def test_wind_hover_ramps_its_wind_in_over_wind_ramp_s():
+    import gymnasium as gym
+
+    import multirotor_gym  # noqa: F401
+
+    def winds(**kwargs):
+        env = gym.make("multirotor_gym/WindHover-v0", **kwargs)
+        env.reset(seed=5)
+        out = []
+        for _ in range(150):  # 1.5 s at 100 Hz, hovering commands
+            env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+            out.append(env.unwrapped.batch.sim.wind_world[0].copy())
+        env.close()
+        return np.array(out)
+
+    ramped, full = winds(), winds(wind_ramp_s=0.0)
+    assert np.all(ramped[0] == 0.0) and np.linalg.norm(full[0]) > 1.0  # calm at release; the full wind is not
+    t = 0.01 * np.arange(150)
+    s = np.where(t < 1.0, (1.0 - np.cos(np.pi * t)) / 2.0, 1.0)
+    # The inner wind depends on the vehicle's path (the Dryden filters run on airspeed), which
+    # the ramp changes from the first step on: compare the first steps, where the paths still agree
+    # to 1e-3 (the exact law is tested on a fixed path above).
+    np.testing.assert_allclose(ramped[:5], full[:5] * s[:5, None], rtol=1e-3, atol=1e-9)
+    assert np.linalg.norm(ramped[100:], axis=1).min() > 1.0  # full strength after the ramp

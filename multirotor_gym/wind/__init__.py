@@ -14,6 +14,7 @@ air-relative velocity itself). Models add: ``a + b`` is a `WindSum`.
   discretised (right variance and correlation at any dt).
 * `OneCosineGust`: MIL-F-8785C discrete 1-cosine gust.
 * `RandomHeading`: a model turned by a random per-env heading.
+* `WindRamp`: a model that builds up smoothly over its first seconds after reset.
 * `make_wind`, `wind_from_severity`: ready-made winds.
 """
 
@@ -31,6 +32,7 @@ from multirotor_gym.wind.dryden import (
 )
 from multirotor_gym.wind.gust import OneCosineGust, one_cosine
 from multirotor_gym.wind.heading import RandomHeading
+from multirotor_gym.wind.ramp import WindRamp, ramp_factor
 
 #: Severity names accepted by `make_wind` and their `wind_from_severity` level.
 SEVERITY_LEVELS: dict[str, float] = {"light": 1.0 / 3.0, "moderate": 2.0 / 3.0, "severe": 1.0}
@@ -117,11 +119,13 @@ __all__ = [
     "RandomHeading",
     "WindModel",
     "WindNotResetError",
+    "WindRamp",
     "WindSum",
     "dryden_intensities",
     "dryden_scale_lengths",
     "make_wind",
     "one_cosine",
+    "ramp_factor",
     "wind_from_severity",
     "wind_velocity",
 ]
