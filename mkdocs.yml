@@ -65,6 +65,7 @@ nav:
   - Benchmarks and speed: benchmarks.md
   - Experiment log: experiments.md
   - System identification: identification.md
+  - PX4 ULog flight logs: identification-ulog.md
   - API reference:
       - api/index.md
       - Environments: api/envs.md
