@@ -62,6 +62,7 @@ nav:
   - Wind: wind.md
   - Controllers: controllers.md
   - Training and results: training.md
+  - Training with rl-zoo: rl-zoo.md
   - Benchmarks and speed: benchmarks.md
   - Experiment log: experiments.md
   - System identification: identification.md

@@ -96,8 +96,8 @@ def test_wheel_holds_the_license_the_recipes_and_every_module(wheel):
     assert text.startswith("MIT License") and "multirotor_gym developers" in text
     # The agents/ folder installs as multirotor_gym.agents (pyproject's package-dir).
     shipped = [re.sub(r"^agents/", "multirotor_gym/agents/", n) for n in git_files("multirotor_gym", "agents")]
-    shipped = [n for n in shipped if n.endswith((".py", ".toml"))]
-    assert any(n.startswith("multirotor_gym/agents/hyperparams/") for n in shipped)
+    shipped = [n for n in shipped if n.endswith((".py", ".toml", ".yml"))]
+    assert any(n.startswith("multirotor_gym/agents/hyperparams/zoo/") for n in shipped)
     assert sorted(set(shipped) - names) == []  # every tracked module and recipe is in the wheel
     assert {n.split("/")[0] for n in names if ".dist-info/" not in n} == {"multirotor_gym"}  # no generic top-level name
     (entry_points,) = [n for n in names if n.endswith(".dist-info/entry_points.txt")]
