@@ -11,7 +11,14 @@ Newton-Euler in body axes (Eq. 25 rearranged), from a log in the `logs` schema:
   (resample first otherwise);
 * rotor aerodynamic wrench (what `compact_regressors` models): M_r = M + J_z sum_i sigma_i
   [q Omega_i, -p Omega_i, dOmega_i/dt] (Eq. 25, gyroscopic and spin-up terms removed, dOmega/dt
-  by the same smoother), minus the airframe wrench of Assumption 5 if ``airframe`` is True.
+  by the same smoother), minus the airframe wrench of Assumption 5 if ``airframe`` is True;
+* prefilter (ours, for noisy flight data): `prefilter` smooths the regressors H and the
+  measured wrench Z with the *same* linear filter (Savitzky-Golay, local cubic, no derivative).
+  Z = H theta + noise stays Z_f = H_f theta + filtered noise with the same theta, because the
+  filter is linear and theta constant; the white sensor noise that enters the regressors
+  (errors in variables, which biases least squares towards zero) shrinks by the filter's noise
+  gain (about 0.2 for 51 samples), while the excited band (below ~5 Hz for a 0.1 s window)
+  passes. Filtered residuals are coloured, so decimate before trusting the OLS/MMR std.
 """
 
 from __future__ import annotations
@@ -23,20 +30,27 @@ from multirotor_gym.physics.compact import airframe_wrench
 from multirotor_gym.vehicles.spec import VehicleSpec
 
 
-def smooth_derivative(t, x, window_s: float = 0.1, order: int = 3) -> np.ndarray:
-    """d x / d t along axis 0 by a Savitzky-Golay filter over ``window_s`` seconds (uniform t)."""
+def _window_rows(t, window_s: float, order: int, n_rows: int) -> tuple[int, float]:
     t = np.asarray(t, dtype=np.float64)
-    x = np.asarray(x, dtype=np.float64)
     dt = np.diff(t)
     if dt.size == 0 or np.any(dt <= 0):
         raise ValueError("time must be strictly increasing")
     h = float(np.mean(dt))
     if np.max(np.abs(dt - h)) > 1e-6 * max(h, 1e-12) + 1e-9:
         raise ValueError("time must be uniformly sampled for the Savitzky-Golay smoother (resample the log)")
+    if not (np.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"window_s must be > 0 s, got {window_s}")
     n = int(round(window_s / h)) | 1
     n = max(n, order + 2 + (order + 2 + 1) % 2)
-    if n > x.shape[0]:
-        raise ValueError(f"log too short ({x.shape[0]} rows) for a {window_s} s smoothing window ({n} rows)")
+    if n > n_rows:
+        raise ValueError(f"log too short ({n_rows} rows) for a {window_s} s smoothing window ({n} rows)")
+    return n, h
+
+
+def smooth_derivative(t, x, window_s: float = 0.1, order: int = 3) -> np.ndarray:
+    """d x / d t along axis 0 by a Savitzky-Golay filter over ``window_s`` seconds (uniform t)."""
+    x = np.asarray(x, dtype=np.float64)
+    n, h = _window_rows(t, window_s, order, x.shape[0])
     return savgol_filter(x, n, order, deriv=1, delta=h, axis=0)
 
 
@@ -73,4 +87,13 @@ def rotor_wrench_from_log(
     return W
 
 
-__all__ = ["body_wrench", "rotor_wrench_from_log", "smooth_derivative"]
+def prefilter(t, x, window_s: float = 0.1, order: int = 3) -> np.ndarray:
+    """``x`` smoothed along axis 0 by a Savitzky-Golay filter (local polynomial of ``order``
+    over ``window_s`` seconds, uniform ``t``); any trailing shape (e.g. H of shape (N, 6, p)).
+    Apply it to H and Z alike (module doc)."""
+    x = np.asarray(x, dtype=np.float64)
+    n, _ = _window_rows(t, window_s, order, x.shape[0])
+    return savgol_filter(x, n, order, axis=0)
+
+
+__all__ = ["body_wrench", "prefilter", "rotor_wrench_from_log", "smooth_derivative"]

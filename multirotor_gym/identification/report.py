@@ -338,6 +338,279 @@ def truth_study(
     }
 
 
+# -- flight study report (identification.flight_study) ------------------------------------
+
+
+def plot_multisine(ms, path: Path) -> Path:
+    """The multisine inputs over one period (top) and their amplitude spectra (bottom):
+    each input's harmonics are its own (distinct, interleaved)."""
+    plt = _plt()
+    t, u = ms.sample()
+    fig, axs = plt.subplots(2, 1, figsize=(10, 6))
+    for j, name in enumerate(ms.names):
+        peak = np.max(np.abs(u[:, j]))
+        axs[0].plot(t, u[:, j] / peak + 2.5 * (ms.n_inputs - 1 - j), lw=0.9, label=name)
+        f = ms.frequencies(j)
+        axs[1].stem(f, np.full(f.size, ms.amplitudes[j]) / peak, linefmt=f"C{j}-", markerfmt=f"C{j}o", basefmt=" ",
+                    label=name)  # fmt: skip
+    axs[0].set_xlabel("t [s]")
+    axs[0].set_ylabel("input / its peak (offset)")
+    axs[0].set_yticks([])
+    axs[0].legend(fontsize=7, loc="upper right", ncol=4)
+    rpf = ms.relative_peak_factors()
+    axs[0].set_title(f"one period T = {ms.period:g} s; relative peak factors " + ", ".join(f"{r:.2f}" for r in rpf))
+    axs[1].set_xlabel("frequency [Hz]")
+    axs[1].set_ylabel("harmonic amplitude / peak")
+    axs[1].legend(fontsize=7, ncol=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def plot_flights(records, path: Path) -> Path:
+    """Logged true states of each flight test: body velocity, rates, attitude, rotor speeds."""
+    from multirotor_gym.physics.state import QUATERNION, RATES, ROTOR_SPEED, VELOCITY, quat_to_euler
+
+    plt = _plt()
+    fig, axs = plt.subplots(4, len(records), figsize=(4.2 * len(records), 9), squeeze=False, sharex="col")
+    for c, rec in enumerate(records):
+        x, t = rec.state, rec.time
+        eul = np.degrees(quat_to_euler(x[:, QUATERNION]))
+        for k, lab in enumerate("uvw"):
+            axs[0, c].plot(t, x[:, VELOCITY][:, k], lw=0.8, label=lab)
+        for k, lab in enumerate("pqr"):
+            axs[1, c].plot(t, x[:, RATES][:, k], lw=0.6, label=lab)
+        for k, lab in enumerate(("roll", "pitch", "yaw")):
+            axs[2, c].plot(t, eul[:, k], lw=0.8, label=lab)
+        axs[3, c].plot(t, x[:, ROTOR_SPEED], lw=0.5)
+        axs[0, c].set_title(f"multisine flight at {rec.airspeed:g} m/s")
+        axs[3, c].set_xlabel("t [s]")
+    for r, lab in enumerate(("body velocity [m/s]", "rates [rad/s]", "attitude [deg]", "rotor speeds [rad/s]")):
+        axs[r, 0].set_ylabel(lab)
+        if r < 3:
+            axs[r, 0].legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def plot_open_loop(ol: dict, record, path: Path, every: int = 2) -> Path:
+    """Held-out manoeuvre: truth (black) and identified vehicle (red) flown open-loop on the
+    recorded voltages from the truth's state at each window start (every ``every``-th window)."""
+    from multirotor_gym.identification.flight_study import STATE_CHANNELS
+
+    plt = _plt()
+    units = ("m/s",) * 3 + ("rad/s",) * 3 + ("deg",) * 3
+    fig, axs = plt.subplots(3, 3, figsize=(13, 8), sharex=True)
+    scale = np.array([1.0] * 6 + [180.0 / math.pi] * 3)
+    for w in range(0, len(ol["starts"]), every):
+        t = ol["start_times"][w] + ol["t"]
+        for k, ax in enumerate(axs.flat):
+            ax.plot(t, ol["truth"][w, :, k] * scale[k], "k", lw=0.9, label="truth" if w == 0 else None)
+            ax.plot(t, ol["ident"][w, :, k] * scale[k], "r", lw=0.9, label="identified" if w == 0 else None)
+            ax.plot(t[0], ol["truth"][w, 0, k] * scale[k], "k.", ms=3)
+    for k, ax in enumerate(axs.flat):
+        ax.set_ylabel(f"{STATE_CHANNELS[k]} [{units[k]}]")
+    for ax in axs[-1]:
+        ax.set_xlabel("t [s] (held-out manoeuvre)")
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle(f"open loop on the recorded voltages, {ol['t'][-1]:g} s windows from the truth's state "
+                 f"(held-out flight at {record.airspeed:g} m/s)")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def plot_trims(trims: dict, path: Path, flown=()) -> Path:
+    """Level trims at 0-15 m/s: pitch, mean rotor speed, mean voltage of truth and identified
+    vehicle (and the reference, if any); the flown speeds marked."""
+    plt = _plt()
+    v = trims["speed"]
+    fig, axs = plt.subplots(1, 3, figsize=(13, 3.8))
+    styles = {
+        "truth": ("k-o", "truth"),
+        "ident": ("r--s", "identified"),
+        "reference": ("b:^", "truth coefficients, fitted structure"),
+    }
+    for key, (fmt, label) in styles.items():
+        if key not in trims:
+            continue
+        for ax, q in zip(axs, ("pitch_deg", "rotor_speed", "voltage")):
+            ax.plot(v, trims[key][q], fmt, ms=3, lw=1, label=label)
+    for ax, lab in zip(axs, ("trim pitch [deg]", "mean rotor speed [rad/s]", "mean voltage [V]")):
+        ax.set_xlabel("airspeed [m/s]")
+        ax.set_ylabel(lab)
+        for f in flown:
+            ax.axvline(f, color="0.8", lw=0.8, zorder=0)
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def _orthogonality(ms) -> float:
+    _, u = ms.sample()
+    g = u.T @ u
+    d = np.sqrt(np.diag(g))
+    c = g / np.outer(d, d)
+    return float(np.max(np.abs(c - np.eye(len(d)))))
+
+
+def _flight_design_section(res: dict) -> list[str]:
+    from multirotor_gym.identification.multisine import design_multisine
+
+    s, ms = res["settings"], res["multisine"]
+    schroeder = design_multisine(ms.n_inputs, ms.period, s["band"], 1.0, optimise=False).relative_peak_factors()
+    rpf = ms.relative_peak_factors()
+    _, u = ms.sample()
+    rows = []
+    for j, name in enumerate(ms.names):
+        ks = ", ".join(str(int(k)) for k in ms.harmonics[j])
+        rows.append([name, ks, f"{np.max(np.abs(u[:, j])):.3g}", f"{schroeder[j]:.3f}", f"{rpf[j]:.3f}"])
+    return [
+        "## Multisine design (Morelli)\n",
+        _table(["input", "harmonics k (f = k / T)", "peak", "RPF Schroeder", "RPF optimised"], rows),
+        f"Band {s['band'][0]:g}-{s['band'][1]:g} Hz, T = {ms.period:g} s; amplitudes: each input alone moves a "
+        f"rotor by at most {100 * s['fraction']:g} % of the hover speed (units of Eq. 30: m rad/s for delta_a and "
+        f"delta_e, rad/s for delta_r and delta_t). Largest |cos| between two inputs over a period: "
+        f"{_orthogonality(ms):.1e}.\n",
+    ]
+
+
+def _flight_tests_section(res: dict) -> list[str]:
+    rows = []
+    for r in res["records"]:
+        rates = ", ".join(f"{x:.2f}" for x in np.max(np.abs(r.state[:, 10:13]), axis=0))
+        speeds = f"{r.state[:, 13:].min():.0f}-{r.state[:, 13:].max():.0f}"
+        rows.append([f"{r.airspeed:g}", r.time.size, rates, speeds, f"{r.voltage.min():.2f}-{r.voltage.max():.2f}"])
+    header = ["airspeed [m/s]", "rows", "max abs p, q, r [rad/s]", "rotor speed [rad/s]", "voltage [V]"]
+    return ["## Flights\n", _table(header, rows)]
+
+
+def _flight_fit_section(res: dict, model: str) -> list[str]:
+    s, fit, truth = res["settings"], res["fits"][model]["fit"], res["truth_coefficients"]
+    ident = fit.identification
+    out = [f"## {model}: identification\n"]
+    if fit.stepwise:
+        rows = []
+        for axis, st, offered in zip(AXES, fit.stepwise, fit.axis_candidates):
+            dropped = ", ".join(c for c in offered if c not in st.selected) or "-"
+            rows.append([axis, ", ".join(st.selected), dropped, f"{100 * st.fit.r2:.2f}"])
+        out += [
+            f"{fit.n_rows} samples (prefiltered, decimated). Stepwise regression (partial F, F_in = F_out = 4) "
+            "per axis:\n",
+            _table(["axis", "kept", "dropped", "R^2 [%]"], rows),
+        ]
+    rows = [[a, f"{100 * f.r2:.2f}", f"{100 * f.nrmse:.2f}"] for a, f in zip(AXES, ident.per_axis)]
+    out += ["Per-axis OLS on the kept terms (Table 7 analogue):\n", _table(["Axis", "R^2 [%]", "NRMSE [%]"], rows)]
+    rows = []
+    m = ident.mmr
+    for j, name in enumerate(m.names):
+        tv = truth.get(name)
+        rel = f"{(m.theta[j] - tv) / tv:+.3f}" if tv else "-"
+        rows.append([name, f"{m.theta[j]:.4e}", f"{m.std[j]:.1e}", "-" if tv is None else f"{tv:.4e}", rel])
+    if model == s["truth_model"]:
+        note = "the truth flies the same structure, so the estimates should be the truth's values within the errors"
+    else:
+        note = (
+            f"the truth flies {s['truth_model']}: what {model} lacks (for Model 3 also the airframe) is lumped into "
+            "the other terms, so the estimates need not equal the truth's values"
+        )
+    out += [
+        f"MMR estimates (Table 9 analogue) beside the truth's coefficients (`{s['vehicle']}`); {note}:\n",
+        _table(["Parameter", "Estimate", "Std. dev.", "truth", "(est - truth) / truth"], rows),
+        f"Dropped terms (0 in the TOML): {', '.join(fit.dropped) or 'none'}. The std assume white residuals; "
+        "the prefiltered residuals are coloured, so they are optimistic. Vehicle TOML: "
+        f"`{res['fits'][model]['toml'].name}`.\n",
+    ]
+    return out
+
+
+def _channel_table(values: dict, fmt: str, scale: float = 1.0) -> str:
+    from multirotor_gym.identification.flight_study import STATE_CHANNELS
+
+    rows = [[f"{h:g}"] + [format(scale * x, fmt) for x in v] for h, v in values.items()]
+    return _table(["h [s]"] + list(STATE_CHANNELS), rows)
+
+
+def _flight_open_loop_section(res: dict, model: str) -> list[str]:
+    s, ol, ref = res["settings"], res["fits"][model]["open_loop"], res["fits"][model]["open_loop_reference"]
+    gap = ol["start_times"][1] - ol["start_times"][0] if len(ol["start_times"]) > 1 else 0.0
+    out = [
+        f"## {model}: open loop on a held-out manoeuvre\n",
+        f"A different multisine (T = {res['holdout_multisine'].period:g} s) at {s['holdout_speed']:g} m/s, not "
+        "used for fitting. Both vehicles are flown open-loop on the voltages the truth recorded, from the truth's "
+        f"state at {len(ol['starts'])} start times {gap:g} s apart, for {s['horizon']:g} s each. A multirotor is "
+        "open-loop unstable (attitude and speed diverge without feedback), so any error grows and only short "
+        "horizons compare models; the truth replaying its own voltages reproduces its flight to "
+        f"{ol['replay_error']:.1e}. NRMSE [%] = RMS(identified - truth) / range(truth) over all windows up to h "
+        "(Eq. 40):\n",
+        _channel_table(ol["nrmse"], ".1f", 100.0),
+        "RMS error (m/s, rad/s, rad):\n",
+        _channel_table(ol["rms"], ".3g"),
+    ]
+    if ref is not None:
+        out += [
+            f"Reference: the truth's own coefficients flown as {model} (what the structure alone costs), NRMSE [%]:\n",
+            _channel_table(ref["nrmse"], ".1f", 100.0),
+        ]
+    return out
+
+
+def _flight_trim_section(res: dict, model: str) -> list[str]:
+    trims = res["fits"][model]["trims"]
+    t_, i_ = trims["truth"], trims["ident"]
+    rows = []
+    for k, v in enumerate(trims["speed"]):
+        ok = "yes" if t_["success"][k] and i_["success"][k] else "no"
+        rows.append(
+            [f"{v:g}", f"{t_['pitch_deg'][k]:.2f}", f"{i_['pitch_deg'][k]:.2f}", f"{t_['rotor_speed'][k]:.1f}",
+             f"{i_['rotor_speed'][k]:.1f}", f"{t_['voltage'][k]:.2f}", f"{i_['voltage'][k]:.2f}", ok]
+        )  # fmt: skip
+    header = ["V [m/s]", "pitch truth [deg]", "pitch ident", "Omega truth [rad/s]", "Omega ident", "volt truth [V]",
+              "volt ident", "both converged"]  # fmt: skip
+    return [f"## {model}: trims at 0-15 m/s\n", _table(header, rows)]
+
+
+def write_flight_report(folder: str | Path, res: dict, *, plots: bool = True) -> list[Path]:
+    """``report.md`` (+ PNGs if ``plots``) of `identification.flight_study.flight_study`'s result."""
+    folder = Path(folder)
+    s = res["settings"]
+    pngs: list[Path] = []
+    models = list(res["fits"])
+    if plots:
+        pngs = [
+            plot_multisine(res["multisine"], folder / "flight_multisine.png"),
+            plot_flights(res["records"], folder / "flight_tests.png"),
+        ]
+        for model in models:
+            f = res["fits"][model]
+            pngs.append(plot_open_loop(f["open_loop"], res["holdout"], folder / f"flight_open_loop_{model}.png"))
+            pngs.append(plot_trims(f["trims"], folder / f"flight_trims_{model}.png", flown=s["speeds"]))
+    rec = res["records"][0]
+    lines = [
+        f"# {', '.join(models)} identified from simulated multisine flights of {s['vehicle']}\n",
+        f"Truth: `{s['vehicle']}` flown with {s['truth_model']} under the cascaded controller; sensors: "
+        f"{s['sensors']}; seed {s['seed']}. Flights at {', '.join(f'{v:g}' for v in s['speeds'])} m/s, "
+        f"{s['cycles']} x {s['period']:g} s of excitation each (after an unexcited lead-in), logged at "
+        f"{rec.log_hz:g} Hz.\n",
+        *_flight_design_section(res),
+        *_flight_tests_section(res),
+    ]
+    for model in models:
+        lines += _flight_fit_section(res, model) + _flight_open_loop_section(res, model)
+        lines += _flight_trim_section(res, model)
+    lines += ["## Stage times [s]\n", _table(["stage", "s"], [[k, f"{v:.2f}"] for k, v in res["times"].items()])]
+    if pngs:
+        lines.append("Figures: " + ", ".join(f"`{p.name}`" for p in pngs) + "\n")
+    (folder / "report.md").write_text("\n".join(lines), encoding="utf-8")
+    return pngs
+
+
 __all__ = [
     "PAPER_TABLE7",
     "PAPER_TABLE8",
@@ -345,10 +618,15 @@ __all__ = [
     "PAPER_TABLE10",
     "fsoa_tables",
     "plot_design_slice",
+    "plot_flights",
+    "plot_multisine",
+    "plot_open_loop",
     "plot_residuals",
+    "plot_trims",
     "table7",
     "table8",
     "table9",
     "table10",
     "truth_study",
+    "write_flight_report",
 ]
