@@ -98,7 +98,7 @@ def test_every_yaml_field_maps_back_to_its_toml_value(algo, yaml):
 def test_schedules_and_floats_reach_rl_zoo_as_it_reads_them(yaml):
     loaded = yaml.safe_load(shipped("ppo").read_text())
     assert loaded[HOVER]["learning_rate"] == pytest.approx(3e-4) and isinstance(loaded[HOVER]["learning_rate"], float)
-    assert loaded["multirotor_gym/WindHover-v0"]["learning_rate"] == "lin_3e-4"
+    assert loaded["multirotor_gym/Waypoint-v0"]["learning_rate"] == "lin_3e-4"  # a schedule stays a string
 
 
 def test_cli_check_and_write(tmp_path, monkeypatch, yaml):
