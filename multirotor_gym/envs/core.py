@@ -345,6 +345,12 @@ class Task:
         """The wind argument the simulation gets (a task may supply a default)."""
         return options.wind
 
+    @classmethod
+    def wind_ramp_of(cls, options: EnvOptions) -> float:
+        """Seconds over which the wind builds up after each reset (`multirotor_gym.wind.WindRamp`;
+        0: the full wind from the first step). A task with an option for it overrides this."""
+        return 0.0
+
     def __init__(self, sim: BatchedSimulation, options: EnvOptions, episode_seconds: float) -> None:
         """``options``: the env's options (an instance of `options_class`);
         ``episode_seconds``: the episode length in whole control steps [s]."""
@@ -439,7 +445,7 @@ class EpisodeBatch:
         self._build(task_class, num_envs, options)
 
     def _build(self, task_class: type[Task], num_envs: int, options: EnvOptions) -> None:
-        from multirotor_gym.wind import make_wind
+        from multirotor_gym.wind import WindRamp, make_wind
 
         o = options
         control_hz, physics_hz, episode_seconds, obs_noise = o.control_hz, o.physics_hz, o.episode_seconds, o.obs_noise
@@ -479,6 +485,9 @@ class EpisodeBatch:
             weights[key] = check_number(f"reward weight {key!r}", value, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
+        ramp = task_class.wind_ramp_of(o)
+        if wind_model is not None and ramp > 0.0:
+            wind_model = WindRamp(wind_model, ramp)
         self.sim = BatchedSimulation(o.vehicle, num_envs, o.model, control_hz, physics_hz, wind_model, o.randomize)
         self.rotor_effectiveness = o.rotor_effectiveness
         if self.rotor_effectiveness is not None:  # checked now (set_parameter's one-line errors); applied per reset

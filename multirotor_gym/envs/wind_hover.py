@@ -28,7 +28,6 @@ from multirotor_gym.envs.base import MultirotorEnv
 from multirotor_gym.envs.hover import HoverOptions, HoverTask
 from multirotor_gym.envs.simulation import check_number
 from multirotor_gym.envs.vector import MultirotorVectorEnv
-from multirotor_gym.wind import WindRamp, make_wind
 
 SEVERITIES = ("light", "moderate", "severe")
 MAX_WIND_RAMP = 10.0  # s: the whole default episode
@@ -58,11 +57,11 @@ class WindHoverTask(HoverTask):
     def wind_of(cls, options):
         if options.severity not in SEVERITIES:
             raise ValueError(f"unknown severity {options.severity!r}; valid: {list(SEVERITIES)}")
-        wind = options.severity if options.wind is None else options.wind
-        ramp = check_number("wind_ramp_s", options.wind_ramp_s, 0.0, MAX_WIND_RAMP, "s")
-        if ramp == 0.0 or (isinstance(wind, str) and wind.strip().lower() == "none"):
-            return wind
-        return WindRamp(make_wind(wind), ramp)
+        return options.severity if options.wind is None else options.wind
+
+    @classmethod
+    def wind_ramp_of(cls, options):
+        return check_number("wind_ramp_s", options.wind_ramp_s, 0.0, MAX_WIND_RAMP, "s")
 
     def success(self, error, rate):
         return (error < 0.5) & self.heading_held()
