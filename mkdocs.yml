@@ -63,6 +63,7 @@ nav:
   - Controllers: controllers.md
   - Training and results: training.md
   - Training with rl-zoo: rl-zoo.md
+  - Distributed training (Ray): distributed.md
   - Benchmarks and speed: benchmarks.md
   - Experiment log: experiments.md
   - System identification: identification.md

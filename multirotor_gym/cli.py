@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 from multirotor_gym.training.config import ConfigError
 
@@ -32,6 +33,7 @@ EXTRAS = {
     "tensorboard": "train",
     "matplotlib": "render",
     "moviepy": "video",
+    "ray": "distributed",
 }
 
 
@@ -200,6 +202,13 @@ def _train_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
         metavar="EPISODES",
         help="after training, evaluate the best model on this many seeded episodes (0: none)",
     )
+    p.add_argument(
+        "--backend",
+        choices=["sb3", "rllib"],
+        default="sb3",
+        help="sb3: Stable-Baselines3 in this process; rllib: Ray RLlib PPO, EnvRunners each holding one native "
+        "vector env (the distributed extra; its Ray options: train --backend rllib --help)",
+    )
     return p
 
 
@@ -211,6 +220,10 @@ def _train_parser() -> argparse.ArgumentParser:
 
 def train_main(argv: list[str] | None = None) -> int:
     """``multirotor-gym train`` (``argv`` without the command; None: sys.argv[1:])."""
+    from multirotor_gym.distributed import cli as distributed
+
+    if distributed.backend_of(sys.argv[1:] if argv is None else argv) == "rllib":
+        return distributed.train_main(argv)
     return _run("train", lambda: _train_parser().parse_args(argv), _train)
 
 
@@ -390,6 +403,20 @@ def evaluate_main(argv: list[str] | None = None) -> int:
 def _evaluate(args: argparse.Namespace) -> int:
     _check_int("--episodes", args.episodes, 1)
     _check_int("--seed", args.seed, 0, 2**31)
+    if (Path(args.run) / "rllib.toml").is_file():  # a `train --backend rllib` run folder
+        from multirotor_gym.distributed.cli import evaluate_main as evaluate_rllib
+
+        defaults = _evaluate_parser().parse_args([args.run])
+        extra = [
+            k
+            for k, v in vars(defaults).items()
+            if k not in ("run", "episodes", "seed", "which") and getattr(args, k, v) != v
+        ]
+        if extra:
+            raise ConfigError(f"an RLlib run is evaluated with --episodes, --seed and --which only, not {extra}")
+        return evaluate_rllib(
+            [args.run, "--episodes", str(args.episodes), "--seed", str(args.seed), "--which", args.which]
+        )
     if not 0 < args.target <= 1:
         raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
     _require(f"{PROG} evaluate", "stable_baselines3", "torch")
@@ -644,6 +671,7 @@ def _main_parser() -> argparse.ArgumentParser:
     # Listed here for --help only: main() hands `benchmark ...` to its own parser (multirotor_gym.benchmark).
     commands.add_parser("benchmark", help=BENCHMARK_HELP, add_help=False)
     commands.add_parser("identify", help=IDENTIFY_HELP, add_help=False)
+    commands.add_parser("tune", help="Ray Tune sweep of a recipe (distributed extra; see tune --help)", add_help=False)
     return p
 
 
@@ -676,6 +704,13 @@ def main(argv: list[str] | None = None) -> int:
         return _run("benchmark", lambda: argv[1:], _benchmark)
     if argv[:1] == ["identify"]:  # likewise (multirotor_gym.identification)
         return _run("identify", lambda: argv[1:], _identify)
+    if argv[:1] in (["tune"], ["train"]):
+        from multirotor_gym.distributed import cli as distributed  # Ray's options, help and errors are its own
+
+        if argv[0] == "tune":
+            return distributed.tune_main(argv[1:])
+        if distributed.backend_of(argv[1:]) == "rllib":
+            return train_main(argv[1:])
     command = argv[0] if argv and argv[0] in ("train", "evaluate") else ""
 
     def parse() -> argparse.Namespace:
