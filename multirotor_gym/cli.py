@@ -9,139 +9,32 @@ A user error (a bad option or value, a malformed file or run folder, a missing
 optional dependency) is one line on stderr, ``multirotor-gym COMMAND: error: ...``,
 and exit status 2, with no traceback; every option is checked before anything is
 created or loaded. A missing optional dependency names the extra that installs it
-(`EXTRAS`), e.g. ``pip install 'multirotor-gym[train]'``.
+(`multirotor_gym.cli_common.EXTRAS`), e.g. ``pip install 'multirotor-gym[train]'``.
+The parser, the error handling and the ``train`` options shared with
+`multirotor_gym.distributed.cli` are in `multirotor_gym.cli_common`.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
 
-from multirotor_gym.training.config import ConfigError
-
-PROG = "multirotor-gym"
-_DEFAULT_ENV = "multirotor_gym/Hover-v0"
-
-#: Optional top-level modules -> the extra of pyproject.toml that installs them.
-EXTRAS = {
-    "stable_baselines3": "train",
-    "torch": "train",
-    "tqdm": "train",
-    "rich": "train",
-    "tensorboard": "train",
-    "matplotlib": "render",
-    "moviepy": "video",
-    "ray": "distributed",
-}
-
-
-class UsageError(Exception):
-    """A command-line error found by argparse (an unknown option, a bad value):
-    ``prog`` is the (sub)command whose parser found it."""
-
-    def __init__(self, prog: str, message: str):
-        super().__init__(message)
-        self.prog = prog
-
-
-class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line (`UsageError`) instead of usage
-    plus a line and ``SystemExit``; ``--help`` and ``--version`` still exit 0."""
-
-    def error(self, message: str):
-        raise UsageError(self.prog, f"{message} (see {self.prog} --help)")
-
-
-class _Formatter(argparse.ArgumentDefaultsHelpFormatter):
-    """Shows ``(default: X)`` after an option's help, except where there is none to
-    show (None, False, an empty list) or the help text already says it."""
-
-    def _get_help_string(self, action):
-        text = action.help or ""
-        default = action.default
-        if default is None or default is False or default is argparse.SUPPRESS or default == [] or "default" in text:
-            return text
-        return super()._get_help_string(action)
-
-
-def _missing_extra(exc: ModuleNotFoundError, needed_by: str) -> str | None:
-    """The one-line message for an optional module that is not installed, or None
-    when ``exc`` is not about one of `EXTRAS`."""
-    root = (exc.name or "").split(".")[0]
-    extra = EXTRAS.get(root)
-    if extra is None:
-        return None
-    return f"{needed_by} needs {root}, which is not installed: pip install '{PROG}[{extra}]'"
-
-
-def _require(needed_by: str, *modules: str) -> None:
-    """Import ``modules`` now, so that a missing extra is reported before any work."""
-    for name in modules:
-        try:
-            importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            message = _missing_extra(exc, needed_by)
-            if message is None:
-                raise
-            raise ConfigError(message) from None
-
-
-def _run(command: str, parse, body) -> int:
-    """``body(parse())``; a user error is one line on stderr and exit status 2."""
-    prog = f"{PROG} {command}".strip()
-    try:
-        return body(parse())
-    except UsageError as exc:
-        prog, message = exc.prog, str(exc)
-    except (ConfigError, FileNotFoundError) as exc:
-        message = str(exc)
-    except ModuleNotFoundError as exc:
-        message = _missing_extra(exc, prog)
-        if message is None:
-            raise
-    print(f"{prog}: error: {' '.join(message.split())}", file=sys.stderr)
-    return 2
-
-
-def _check_int(flag: str, value: int | None, low: int, high: int | None = None) -> None:
-    """``value`` (None: not given) is >= ``low`` and, with ``high``, < ``high``; else a `ConfigError`."""
-    if value is None or (value >= low and (high is None or value < high)):
-        return
-    if high is None:
-        raise ConfigError(f"{flag} must be an integer >= {low}, got {value}")
-    shown = "2**31" if high == 2**31 else str(high)
-    raise ConfigError(f"{flag} must be an integer in [{low}, {shown}), got {value}")
-
-
-def _env_overrides(args) -> list[tuple[str, object]]:
-    """(key, value) overrides from --vehicle, --model and --wind (values taken as
-    given, not parsed as TOML; a numeric --wind is a speed)."""
-    out = []
-    for key in ("vehicle", "model", "wind"):
-        value = getattr(args, key, None)
-        if value is not None:
-            out.append((f"env_kwargs.{key}", float(value) if key == "wind" and _is_number(value) else value))
-    return out
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-        return True
-    except ValueError:
-        return False
-
-
-HP_HELP = (
-    "override a hyperparameter: KEY is a constructor argument of the algorithm, a training key or "
-    'env_kwargs.<name>; VALUE is TOML (3e-4, true, [64, 64], {net_arch=[64, 64]}, "text"). A VALUE that is '
-    "not TOML is a string only when it is one bare word (letters, digits and _ . + - / : ~, starting with a "
-    "letter, _, ~, / or ./), e.g. MlpPolicy, lin_3e-4 or a file path; anything else that does not parse, and "
-    "True/False/None, is an error. Repeatable, e.g. --hp learning_rate=1e-4"
+from multirotor_gym.cli_common import (
+    DEFAULT_ENV,
+    PROG,
+    Formatter,
+    Parser,
+    UsageError,
+    backend_of,
+    check_int,
+    env_overrides,
+    is_number,
+    require_extras,
+    run_command,
+    train_arguments,
 )
-
+from multirotor_gym.training.config import ConfigError
 
 TRAIN_HELP = "train a Stable-Baselines3 agent on a multirotor_gym task (needs the train extra)"
 TRAIN_DESCRIPTION = (
@@ -157,74 +50,19 @@ TRAIN_EPILOG = (
 )
 
 
-def _train_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``multirotor-gym train`` on ``p``."""
-    p.add_argument(
-        "--algo",
-        help="PPO (default), SAC, TD3, A2C, DDPG or an sb3-contrib name; with --config it must "
-        "be the config's algorithm",
-    )
-    p.add_argument("--env", help=f"registered env id (default {_DEFAULT_ENV}); with --config it must be the config's")
-    p.add_argument("--vehicle", help="preset name or TOML path (env_kwargs.vehicle)")
-    p.add_argument("--model", help="model1 | model2 | model3 (env_kwargs.model)")
-    p.add_argument("--wind", help="wind speed [m/s] or light | moderate | severe (env_kwargs.wind)")
-    p.add_argument("--n-envs", type=int, help="number of envs in the native vector env (default: the recipe's n_envs)")
-    p.add_argument("--seed", type=int, help="seed (default 0; with --config the config's seed)")
-    p.add_argument("--total-steps", type=int, help="environment steps (default: the recipe's total_timesteps)")
-    p.add_argument(
-        "--output",
-        help="output folder (default runs/<task>_<algo>_<vehicle>, with _seed<N> for a seed "
-        "other than 0; with --config a new folder next to the config's: "
-        "<its output>-repeat<k>)",
-    )
-    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help=HP_HELP)
-    p.add_argument(
-        "--config",
-        help="repeat a run from its config.toml (or run folder): its algorithm, env, seed and "
-        "hyperparameters, into a new folder; --seed, --hp, --vehicle, ... override it",
-    )
-    p.add_argument(
-        "--resume",
-        action="store_true",
-        help="continue the run in --output from its latest saved model (model.zip or the last checkpoint) "
-        "with its observation statistics and step count",
-    )
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="start over in a --output that holds a run: the old folder is moved aside whole first",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--then-evaluate",
-        type=int,
-        default=0,
-        metavar="EPISODES",
-        help="after training, evaluate the best model on this many seeded episodes (0: none)",
-    )
-    p.add_argument(
-        "--backend",
-        choices=["sb3", "rllib"],
-        default="sb3",
-        help="sb3: Stable-Baselines3 in this process; rllib: Ray RLlib PPO, EnvRunners each holding one native "
-        "vector env (the distributed extra; its Ray options: train --backend rllib --help)",
-    )
-    return p
-
-
 def _train_parser() -> argparse.ArgumentParser:
-    return _train_arguments(
-        _Parser(prog=f"{PROG} train", description=TRAIN_DESCRIPTION, epilog=TRAIN_EPILOG, formatter_class=_Formatter)
+    return train_arguments(
+        Parser(prog=f"{PROG} train", description=TRAIN_DESCRIPTION, epilog=TRAIN_EPILOG, formatter_class=Formatter)
     )
 
 
 def train_main(argv: list[str] | None = None) -> int:
     """``multirotor-gym train`` (``argv`` without the command; None: sys.argv[1:])."""
-    from multirotor_gym.distributed import cli as distributed
+    if backend_of(sys.argv[1:] if argv is None else argv) == "rllib":
+        from multirotor_gym.distributed.cli import train_main as train_rllib
 
-    if distributed.backend_of(sys.argv[1:] if argv is None else argv) == "rllib":
-        return distributed.train_main(argv)
-    return _run("train", lambda: _train_parser().parse_args(argv), _train)
+        return train_rllib(argv)
+    return run_command("train", lambda: _train_parser().parse_args(argv), _train)
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -232,9 +70,9 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.then_evaluate < 0:
         raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
-    _check_int("--n-envs", args.n_envs, 1)
-    _check_int("--total-steps", args.total_steps, 1)
-    _require(f"{PROG} train", "stable_baselines3", "torch")
+    check_int("--n-envs", args.n_envs, 1)
+    check_int("--total-steps", args.total_steps, 1)
+    require_extras(f"{PROG} train", "stable_baselines3", "torch")
     from multirotor_gym.training.config import (
         TrainConfig,
         algorithm_class,
@@ -246,7 +84,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
-    overrides = [parse_override(text) for text in args.hp] + _env_overrides(args)
+    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
     if args.n_envs is not None:
         overrides.append(("n_envs", args.n_envs))
     if args.total_steps is not None:
@@ -304,7 +142,7 @@ def _train(args: argparse.Namespace) -> int:
             hyperparams=apply_overrides(base.hyperparams, overrides),
         )
     else:
-        algo, env_id, seed = args.algo or "PPO", args.env or _DEFAULT_ENV, args.seed or 0
+        algo, env_id, seed = args.algo or "PPO", args.env or DEFAULT_ENV, args.seed or 0
         task = env_id.split("/")[-1].split("-v")[0].lower()
         vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
         output = args.output or f"runs/{task}_{algo.lower()}_{vehicle}" + (f"_seed{seed}" if seed else "")
@@ -391,18 +229,18 @@ def _evaluate_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 def _evaluate_parser() -> argparse.ArgumentParser:
     return _evaluate_arguments(
-        _Parser(prog=f"{PROG} evaluate", description=EVALUATE_DESCRIPTION, formatter_class=_Formatter)
+        Parser(prog=f"{PROG} evaluate", description=EVALUATE_DESCRIPTION, formatter_class=Formatter)
     )
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:
     """``multirotor-gym evaluate`` (``argv`` without the command; None: sys.argv[1:])."""
-    return _run("evaluate", lambda: _evaluate_parser().parse_args(argv), _evaluate)
+    return run_command("evaluate", lambda: _evaluate_parser().parse_args(argv), _evaluate)
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    _check_int("--episodes", args.episodes, 1)
-    _check_int("--seed", args.seed, 0, 2**31)
+    check_int("--episodes", args.episodes, 1)
+    check_int("--seed", args.seed, 0, 2**31)
     if (Path(args.run) / "rllib.toml").is_file():  # a `train --backend rllib` run folder
         from multirotor_gym.distributed.cli import evaluate_main as evaluate_rllib
 
@@ -419,12 +257,12 @@ def _evaluate(args: argparse.Namespace) -> int:
         )
     if not 0 < args.target <= 1:
         raise ConfigError(f"--target must be a success rate in (0, 1], got {args.target}")
-    _require(f"{PROG} evaluate", "stable_baselines3", "torch")
+    require_extras(f"{PROG} evaluate", "stable_baselines3", "torch")
     if args.video:
-        _require("--video", "matplotlib", "moviepy")
+        require_extras("--video", "matplotlib", "moviepy")
     for flag in ("plot", "curve"):
         if getattr(args, flag):
-            _require(f"--{flag}", "matplotlib")
+            require_extras(f"--{flag}", "matplotlib")
 
     from multirotor_gym.training.evaluate import evaluate_policy_fn, format_table
     from multirotor_gym.training.panel import incompatibility
@@ -451,7 +289,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         else:
             settings.append((f"vehicle={v}", {**base, "vehicle": v}))
     for w in args.wind or []:
-        settings.append((f"wind={w}", {**base, "wind": float(w) if _is_number(w) else w}))
+        settings.append((f"wind={w}", {**base, "wind": float(w) if is_number(w) else w}))
     for m in args.model or []:
         settings.append((f"model={m}", {**base, "model": m}))
     import gymnasium as gym
@@ -643,30 +481,28 @@ def _list_envs() -> int:
 def _main_parser() -> argparse.ArgumentParser:
     from multirotor_gym import __version__
 
-    p = _Parser(
+    p = Parser(
         prog=PROG,
         description="Gymnasium environments for multirotor flight (blade-element/momentum rotors, DC motors): "
         "list them, train agents on them and evaluate the runs.",
         epilog=f"{PROG} COMMAND --help lists a command's options with their defaults. User errors print one "
         "line and exit with 2.",
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     p.add_argument("--list-envs", action="store_true", help="list the registered env ids, one line each, and exit")
     commands = p.add_subparsers(dest="command", metavar="COMMAND", title="commands")
-    _train_arguments(
+    train_arguments(
         commands.add_parser(
             "train",
             help=TRAIN_HELP,
             description=TRAIN_DESCRIPTION,
             epilog=TRAIN_EPILOG,
-            formatter_class=_Formatter,
+            formatter_class=Formatter,
         )
     )
     _evaluate_arguments(
-        commands.add_parser(
-            "evaluate", help=EVALUATE_HELP, description=EVALUATE_DESCRIPTION, formatter_class=_Formatter
-        )
+        commands.add_parser("evaluate", help=EVALUATE_HELP, description=EVALUATE_DESCRIPTION, formatter_class=Formatter)
     )
     # Listed here for --help only: main() hands `benchmark ...` to its own parser (multirotor_gym.benchmark).
     commands.add_parser("benchmark", help=BENCHMARK_HELP, add_help=False)
@@ -701,16 +537,15 @@ def main(argv: list[str] | None = None) -> int:
     """``multirotor-gym`` (``argv`` without the program name; None: sys.argv[1:])."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["benchmark"]:  # its options, help and errors are its own (multirotor_gym.benchmark.cli)
-        return _run("benchmark", lambda: argv[1:], _benchmark)
+        return run_command("benchmark", lambda: argv[1:], _benchmark)
     if argv[:1] == ["identify"]:  # likewise (multirotor_gym.identification)
-        return _run("identify", lambda: argv[1:], _identify)
-    if argv[:1] in (["tune"], ["train"]):
-        from multirotor_gym.distributed import cli as distributed  # Ray's options, help and errors are its own
+        return run_command("identify", lambda: argv[1:], _identify)
+    if argv[:1] == ["tune"]:
+        from multirotor_gym.distributed.cli import tune_main  # Ray's options, help and errors are its own
 
-        if argv[0] == "tune":
-            return distributed.tune_main(argv[1:])
-        if distributed.backend_of(argv[1:]) == "rllib":
-            return train_main(argv[1:])
+        return tune_main(argv[1:])
+    if argv[:1] == ["train"] and backend_of(argv[1:]) == "rllib":
+        return train_main(argv[1:])
     command = argv[0] if argv and argv[0] in ("train", "evaluate") else ""
 
     def parse() -> argparse.Namespace:
@@ -720,7 +555,7 @@ def main(argv: list[str] | None = None) -> int:
             raise UsageError(prog, f"unrecognized arguments: {' '.join(unknown)} (see {prog} --help)")
         return args
 
-    return _run(command, parse, _dispatch)
+    return run_command(command, parse, _dispatch)
 
 
 if __name__ == "__main__":

@@ -192,7 +192,7 @@ def test_best_model_is_the_most_successful_evaluation(tmp_path):
     by the higher mean reward, not SB3's highest mean reward alone."""
     from types import SimpleNamespace
 
-    from multirotor_gym.training.train import _SaveBest
+    from multirotor_gym.training.train import SaveBest
 
     saved = []
 
@@ -200,7 +200,7 @@ def test_best_model_is_the_most_successful_evaluation(tmp_path):
         saved.append(evaluation.evaluations_timesteps[-1])
         Path(path).write_bytes(b"model")
 
-    callback = _SaveBest(tmp_path / "best", normalize=False)
+    callback = SaveBest(tmp_path / "best", normalize=False)
     callback.model = SimpleNamespace(save=save)
     evaluation = SimpleNamespace(evaluations_timesteps=[], evaluations_successes=[], last_mean_reward=0.0)
     callback.parent = evaluation

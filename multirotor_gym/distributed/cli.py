@@ -5,7 +5,9 @@
 overrides, run folders, ``--config``, ``--resume``, ``--overwrite`` and
 ``--then-evaluate``) plus how the run is spread (`multirotor_gym.distributed.options.RayOptions`).
 User errors are one line, ``multirotor-gym COMMAND: error: ...``, and exit status 2, as
-on the SB3 path; the options are checked before Ray starts.
+on the SB3 path; the options are checked before Ray starts. The parser, the error
+handling and the ``train`` options are `multirotor_gym.cli_common`'s, shared with
+`multirotor_gym.cli`.
 """
 
 from __future__ import annotations
@@ -14,16 +16,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from multirotor_gym.cli import (
-    _DEFAULT_ENV,
+from multirotor_gym.cli_common import (
+    DEFAULT_ENV,
     HP_HELP,
     PROG,
-    _check_int,
-    _env_overrides,
-    _Formatter,
-    _Parser,
-    _run,
-    _train_arguments,
+    Formatter,
+    Parser,
+    backend_of,
+    check_int,
+    env_overrides,
+    run_command,
+    train_arguments,
 )
 from multirotor_gym.distributed import require
 from multirotor_gym.distributed.options import DEVICES
@@ -48,18 +51,6 @@ SPACE_HELP = (
 )
 
 
-def backend_of(argv: list[str]) -> str:
-    """The ``--backend`` value in ``argv`` (``train``'s options), "sb3" when absent."""
-    for i, arg in enumerate(argv):
-        if arg == "--":
-            break
-        if arg == "--backend" and i + 1 < len(argv):
-            return argv[i + 1]
-        if arg.startswith("--backend="):
-            return arg.split("=", 1)[1]
-    return "sb3"
-
-
 def _ray_arguments(p: argparse.ArgumentParser, tune: bool = False) -> None:
     group = p.add_argument_group("Ray")
     if not tune:
@@ -74,15 +65,15 @@ def _ray_arguments(p: argparse.ArgumentParser, tune: bool = False) -> None:
 
 
 def train_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=f"{PROG} train --backend rllib", description=TRAIN_DESCRIPTION, formatter_class=_Formatter)
-    _train_arguments(p)
+    p = Parser(prog=f"{PROG} train --backend rllib", description=TRAIN_DESCRIPTION, formatter_class=Formatter)
+    train_arguments(p)
     _ray_arguments(p)
     return p
 
 
 def train_main(argv: list[str] | None = None) -> int:
     """``multirotor-gym train --backend rllib ...`` (``argv`` without the command)."""
-    return _run("train", lambda: train_parser().parse_args(sys.argv[1:] if argv is None else argv), _train)
+    return run_command("train", lambda: train_parser().parse_args(sys.argv[1:] if argv is None else argv), _train)
 
 
 def _ray_options(args, saved=None):
@@ -110,8 +101,8 @@ def _train(args: argparse.Namespace) -> int:
         raise ConfigError(f"--backend {args.backend}: this entry point trains with --backend rllib")
     if args.then_evaluate < 0:
         raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
-    _check_int("--n-envs", args.n_envs, 1)
-    _check_int("--total-steps", args.total_steps, 1)
+    check_int("--n-envs", args.n_envs, 1)
+    check_int("--total-steps", args.total_steps, 1)
     if args.algo is not None and args.algo.upper() != "PPO":
         raise ConfigError(f"--algo {args.algo}: the rllib backend trains PPO recipes only")
     options = _ray_options(args)  # checks the Ray options before anything is imported
@@ -122,7 +113,7 @@ def _train(args: argparse.Namespace) -> int:
 
     if args.resume and args.overwrite:
         raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
-    overrides = [parse_override(text) for text in args.hp] + _env_overrides(args)
+    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
     if args.n_envs is not None:
         overrides.append(("n_envs", args.n_envs))
     if args.total_steps is not None:
@@ -161,8 +152,8 @@ def _train(args: argparse.Namespace) -> int:
             hyperparams=apply_overrides(base.hyperparams, overrides),
         )
     else:
-        env_id, seed = args.env or _DEFAULT_ENV, args.seed or 0
-        _check_int("--seed", seed, 0, 2**31)
+        env_id, seed = args.env or DEFAULT_ENV, args.seed or 0
+        check_int("--seed", seed, 0, 2**31)
         task = env_id.split("/")[-1].split("-v")[0].lower()
         vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
         output = args.output or f"runs/{task}_ppo_{vehicle}_rllib" + (f"_seed{seed}" if seed else "")
@@ -193,9 +184,9 @@ def _train(args: argparse.Namespace) -> int:
 def tune_parser() -> argparse.ArgumentParser:
     from multirotor_gym.distributed.tune import DEFAULT_SPACE, METRICS, SEARCHES
 
-    p = _Parser(prog=f"{PROG} tune", description=TUNE_DESCRIPTION, formatter_class=_Formatter)
+    p = Parser(prog=f"{PROG} tune", description=TUNE_DESCRIPTION, formatter_class=Formatter)
     p.add_argument("--algo", default="PPO", help="the recipe's algorithm (an SB3 name)")
-    p.add_argument("--env", default=_DEFAULT_ENV, help="registered env id")
+    p.add_argument("--env", default=DEFAULT_ENV, help="registered env id")
     p.add_argument("--vehicle", help="preset name or TOML path (env_kwargs.vehicle)")
     p.add_argument("--model", help="model1 | model2 | model3 (env_kwargs.model)")
     p.add_argument("--wind", help="wind speed [m/s] or light | moderate | severe (env_kwargs.wind)")
@@ -224,12 +215,12 @@ def tune_parser() -> argparse.ArgumentParser:
 
 def tune_main(argv: list[str] | None = None) -> int:
     """``multirotor-gym tune ...`` (``argv`` without the command)."""
-    return _run("tune", lambda: tune_parser().parse_args(sys.argv[1:] if argv is None else argv), _tune)
+    return run_command("tune", lambda: tune_parser().parse_args(sys.argv[1:] if argv is None else argv), _tune)
 
 
 def _tune(args: argparse.Namespace) -> int:
-    _check_int("--n-envs", args.n_envs, 1)
-    _check_int("--seed", args.seed, 0, 2**31)
+    check_int("--n-envs", args.n_envs, 1)
+    check_int("--seed", args.seed, 0, 2**31)
     from multirotor_gym.distributed.options import ray_session
     from multirotor_gym.distributed.tune import (
         DEFAULT_SPACE,
@@ -246,7 +237,7 @@ def _tune(args: argparse.Namespace) -> int:
         load_hyperparams,
         parse_override,
     )
-    from multirotor_gym.training.train import _move_aside, _refuse_unless_free
+    from multirotor_gym.training.run_folder import move_aside, refuse_unless_free
 
     try:
         options = SweepOptions(
@@ -266,7 +257,7 @@ def _tune(args: argparse.Namespace) -> int:
     ray_options = _ray_options(args)
     algo = algorithm_class(args.algo).__name__
     space = parse_space(args.param or list(DEFAULT_SPACE))
-    overrides = [parse_override(text) for text in args.hp] + _env_overrides(args)
+    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
     if args.n_envs is not None:
         overrides.append(("n_envs", args.n_envs))
     task = args.env.split("/")[-1].split("-v")[0].lower()
@@ -280,14 +271,14 @@ def _tune(args: argparse.Namespace) -> int:
         hyperparams=apply_overrides(load_hyperparams(algo, args.env), overrides),
     )
     check_space(base, space)
-    _refuse_unless_free(output, args.overwrite)
+    refuse_unless_free(output, args.overwrite)
     require(f"{PROG} tune", "ray", "ray.tune", "torch", "stable_baselines3")  # everything else checked first
     with ray_session(ray_options) as ray:
         cpus = float(ray.cluster_resources().get("CPU", 0))
         if options.cpus_per_trial > cpus:
             raise ConfigError(f"--cpus-per-trial {options.cpus_per_trial} exceeds the Ray cluster's {cpus:g} CPUs")
         if args.overwrite:
-            moved = _move_aside(output)
+            moved = move_aside(output)
             if moved is not None:
                 print(f"moved the old sweep aside to {moved}")
         result = sweep(base, space, options, output)
@@ -298,11 +289,11 @@ def _tune(args: argparse.Namespace) -> int:
 
 
 def evaluate_parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = Parser(
         prog="python -m multirotor_gym.distributed evaluate",
         description="Evaluate a checkpoint of an RLlib run folder on seeded episodes (no Ray cluster needed); "
         "writes RUN/evaluation.json.",
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     p.add_argument("run", help="run folder written by train --backend rllib")
     p.add_argument("--episodes", type=int, default=100, help="seeded episodes")
@@ -313,12 +304,14 @@ def evaluate_parser() -> argparse.ArgumentParser:
 
 def evaluate_main(argv: list[str] | None = None) -> int:
     """``python -m multirotor_gym.distributed evaluate RUN ...``: success metrics of an RLlib run."""
-    return _run("evaluate", lambda: evaluate_parser().parse_args(sys.argv[1:] if argv is None else argv), _evaluate)
+    return run_command(
+        "evaluate", lambda: evaluate_parser().parse_args(sys.argv[1:] if argv is None else argv), _evaluate
+    )
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    _check_int("--episodes", args.episodes, 1)
-    _check_int("--seed", args.seed, 0, 2**31)
+    check_int("--episodes", args.episodes, 1)
+    check_int("--seed", args.seed, 0, 2**31)
     require(f"{PROG} evaluate", "ray", "ray.rllib", "torch")
     from multirotor_gym.distributed import runs
     from multirotor_gym.training.evaluate import format_table

@@ -40,16 +40,14 @@ import numpy as np
 from multirotor_gym.distributed import envs
 from multirotor_gym.distributed.options import RayOptions, ray_session, resolve_device
 from multirotor_gym.training.config import ConfigError, TrainConfig, atomic_write_text
-from multirotor_gym.training.train import (
-    STATUS_FILE,
+from multirotor_gym.training.run_folder import (
     RunFolderError,
-    _move_aside,
-    _one_line,
-    _refuse_unless_free,
-    _stop_on_signals,
-    load_run_config,
-    read_status,
+    move_aside,
+    one_line,
+    refuse_unless_free,
+    stop_on_signals,
 )
+from multirotor_gym.training.train import STATUS_FILE, load_run_config, read_status
 
 OPTIONS_FILE = "rllib.toml"
 FINAL, BEST, CHECKPOINTS = "model", "best", "checkpoints"
@@ -104,7 +102,7 @@ def checkpoint_steps(path: Path) -> int:
     try:
         steps = json.loads((Path(path) / INFO_FILE).read_text())["steps"]
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise RunFolderError(f"{path}: not an RLlib checkpoint of this package ({_one_line(exc)})") from None
+        raise RunFolderError(f"{path}: not an RLlib checkpoint of this package ({one_line(exc)})") from None
     if not isinstance(steps, int) or steps < 0:
         raise RunFolderError(f"{path / INFO_FILE}: steps is {steps!r}, not a step count")
     return steps
@@ -164,7 +162,7 @@ def load_options(run: str | Path) -> RayOptions:
             data = tomllib.load(fh)
         return RayOptions(**data.get("options", {}))
     except (tomllib.TOMLDecodeError, TypeError, ConfigError) as exc:
-        raise RunFolderError(f"{path}: {_one_line(exc)}") from None
+        raise RunFolderError(f"{path}: {one_line(exc)}") from None
 
 
 def _save_options(out: Path, options: RayOptions, device: str) -> None:
@@ -228,7 +226,7 @@ def load_policy(run: str | Path, which: str | int = "best"):
     try:
         module = RLModule.from_checkpoint(str((path / MODULE_PATH).resolve()))
     except Exception as exc:
-        raise RunFolderError(f"{path}: cannot restore its policy ({type(exc).__name__}: {_one_line(exc)})") from None
+        raise RunFolderError(f"{path}: cannot restore its policy ({type(exc).__name__}: {one_line(exc)})") from None
     obs_filter = None
     if bool(config.hyperparams.get("normalize", True)):
         state_file = path / FILTER_STATE
@@ -281,7 +279,7 @@ def _check_env(config: TrainConfig) -> None:
     try:
         envs.make_native_vector_env(config.env_id, 1, config.env_kwargs).close()
     except (ValueError, TypeError, OSError) as exc:
-        raise ConfigError(f"invalid env_kwargs for {config.env_id}: {_one_line(exc)}") from exc
+        raise ConfigError(f"invalid env_kwargs for {config.env_id}: {one_line(exc)}") from exc
 
 
 class _Stop:
@@ -324,7 +322,7 @@ def train(
                 "give a larger --total-steps to train it further"
             )
     else:
-        _refuse_unless_free(out, overwrite)
+        refuse_unless_free(out, overwrite)
     hp = config.hyperparams
     normalize = bool(hp.get("normalize", True))
     eval_freq = int(hp.get("eval_freq", 200_000))
@@ -338,12 +336,12 @@ def train(
         try:
             algo = ppo.build_algo()
         except (ValueError, TypeError) as exc:
-            raise ConfigError(f"RLlib rejects the configuration: {_one_line(exc)}") from exc
+            raise ConfigError(f"RLlib rejects the configuration: {one_line(exc)}") from exc
         if point is not None:
             algo.restore_from_path(str(point[1].resolve()))
         stop = _Stop()
         try:
-            with _stop_on_signals(stop):
+            with stop_on_signals(stop):
                 return _train_loop(
                     algo, config, options, device, out, point, overwrite, stop, normalize,
                     (eval_freq, eval_episodes, checkpoint_freq, total), log,
@@ -355,7 +353,7 @@ def train(
 def _train_loop(algo, config, options, device, out, point, overwrite, stop, normalize, freqs, log) -> Path:
     eval_freq, eval_episodes, checkpoint_freq, total = freqs
     if overwrite:
-        moved = _move_aside(out)
+        moved = move_aside(out)
         if moved is not None:
             log(f"moved the old run aside to {moved}")
     out.mkdir(parents=True, exist_ok=True)
@@ -430,7 +428,7 @@ def _train_loop(algo, config, options, device, out, point, overwrite, stop, norm
             **fields,
             train_seconds=round(seconds_before + time.perf_counter() - start, 1),
             saved=False,
-            error="aborted without saving" if interrupted else f"{type(exc).__name__}: {_one_line(exc)}",
+            error="aborted without saving" if interrupted else f"{type(exc).__name__}: {one_line(exc)}",
         )
         raise
     if stop.signal is not None:

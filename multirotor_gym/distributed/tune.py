@@ -172,7 +172,7 @@ def run_trial(trial: dict) -> None:
 
     from multirotor_gym.training.config import algorithm_class
     from multirotor_gym.training.evaluate import evaluate_policy_fn
-    from multirotor_gym.training.train import _policy_kwargs, make_vec_env, policy_fn
+    from multirotor_gym.training.train import make_vec_env, policy_fn, policy_kwargs
 
     dims = [Dimension(d["key"], d["kind"], tuple(d["args"])) for d in trial["space"]]
     values = {d.key: d.value(trial["params"][d.key]) for d in dims}
@@ -191,7 +191,7 @@ def run_trial(trial: dict) -> None:
     if normalize:
         env = VecNormalize(env, gamma=float(hp.get("gamma", 0.99)))
     kwargs = config.algorithm_kwargs()
-    kwargs["policy_kwargs"] = _policy_kwargs(hp)
+    kwargs["policy_kwargs"] = policy_kwargs(hp)
     policy = kwargs.pop("policy", hp.get("policy", "MlpPolicy"))
     model = algorithm_class(config.algo)(policy, env, seed=config.seed, device=trial["device"], verbose=0, **kwargs)
     normalize_obs = env.normalize_obs if normalize else (lambda obs: obs)

@@ -14,9 +14,9 @@ Run folders: a new run needs an output folder that is absent or empty; `train`
 refuses a folder that holds anything unless ``resume=True`` (continue from the
 latest saved model with its statistics and step count, `resume_point`) or
 ``overwrite=True`` (the old folder is moved aside whole, to
-``<folder>.old-<date>-<time>``). The environments and the algorithm are built
-before anything is created on disk, so a configuration that fails leaves no
-folder behind. SIGINT or SIGTERM (Ctrl-C, ``kill``) stops training at the next
+``<folder>.old-<date>-<time>``; `multirotor_gym.training.run_folder`). The
+environments and the algorithm are built before anything is created on disk, so
+a configuration that fails leaves no folder behind. SIGINT or SIGTERM (Ctrl-C, ``kill``) stops training at the next
 environment step and saves ``model.zip``, ``vecnormalize.pkl``, the replay
 buffer of an off-policy algorithm (``replay_buffer_<steps>_steps.pkl``),
 ``train_time.txt`` and ``status.json`` ("interrupted"), and prints the command
@@ -25,14 +25,10 @@ that resumes it; a second signal aborts without saving.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import re
 import shlex
-import signal
-import sys
-import threading
 import time
 import zipfile
 from dataclasses import dataclass
@@ -42,21 +38,18 @@ import numpy as np
 
 from multirotor_gym.threads import configure_threads
 from multirotor_gym.training.config import ConfigError, TrainConfig, algorithm_class, atomic_path, atomic_write_text
+from multirotor_gym.training.run_folder import (
+    RunFolderError,
+    move_aside,
+    one_line,
+    refuse_unless_free,
+    stop_on_signals,
+)
 
 STATUS_FILE = "status.json"
 STATES = ("running", "completed", "interrupted", "failed")
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip\Z")
 _TRAIN_TIME = re.compile(r"\s*(\d+(?:\.\d*)?) s for (\d+) steps\s*\Z")
-
-
-class RunFolderError(ConfigError):
-    """A run folder that cannot be used as asked (missing, already holding a run,
-    or with a file that is missing or unreadable); the message names the folder
-    or file and what is wrong."""
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
 
 
 def _save_model(model, path: Path) -> None:
@@ -69,7 +62,7 @@ def _save_statistics(vec_normalize, path: Path) -> None:
         vec_normalize.save(str(tmp))
 
 
-def _SaveBest(folder: Path, normalize: bool, evaluations: Path | None = None):
+def SaveBest(folder: Path, normalize: bool, evaluations: Path | None = None):
     """Callback run by `EvalCallback` after each evaluation: keep the model with the
     highest success rate (ties: the higher mean reward) in ``folder`` with the
     observation statistics it was evaluated with. SB3's own choice, the highest
@@ -142,38 +135,6 @@ def _Stop():
     return Stop()
 
 
-@contextlib.contextmanager
-def _stop_on_signals(stop):
-    """While active, SIGINT and SIGTERM set ``stop.signal`` (training then ends at
-    the next step and is saved); a second signal raises KeyboardInterrupt. Only
-    the main thread can handle signals: elsewhere this does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum, frame):
-        if stop.signal is not None:
-            raise KeyboardInterrupt
-        stop.signal = signal.Signals(signum).name
-        print(
-            f"\n{stop.signal}: stopping training at the next step and saving the run "
-            "(send it again to abort without saving)",
-            file=sys.stderr,
-            flush=True,
-        )
-
-    previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        old = signal.getsignal(signum)
-        previous[signum] = signal.SIG_DFL if old is None else old
-        signal.signal(signum, handler)
-    try:
-        yield
-    finally:
-        for signum, old in previous.items():
-            signal.signal(signum, old)
-
-
 def make_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None):
     """SB3 VecEnv (monitored) for ``config``'s task, seeded env by env from ``seed``."""
     from stable_baselines3.common.vec_env import VecMonitor
@@ -192,11 +153,12 @@ def _checked_vec_env(config: TrainConfig, seed: int, n_envs: int | None = None, 
         return make_vec_env(config, seed, n_envs)
     except (ValueError, TypeError, OSError) as exc:
         prefix = f"{where}: " if where else ""
-        raise ConfigError(f"{prefix}invalid env_kwargs for {config.env_id}: {_one_line(exc)}") from exc
+        raise ConfigError(f"{prefix}invalid env_kwargs for {config.env_id}: {one_line(exc)}") from exc
 
 
-def _policy_kwargs(hp: dict) -> dict:
-    """TOML cannot hold classes: map an ``activation_fn`` name to torch's module."""
+def policy_kwargs(hp: dict) -> dict:
+    """The recipe's policy_kwargs for the algorithm (TOML cannot hold classes: an
+    ``activation_fn`` name becomes torch's module)."""
     kwargs = dict(hp.get("policy_kwargs", {}))
     if isinstance(kwargs.get("activation_fn"), str):
         import torch.nn as nn
@@ -227,7 +189,7 @@ def read_status(run: str | Path) -> dict | None:
     try:
         status = json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RunFolderError(f"{path}: not a JSON status file ({_one_line(exc)})") from None
+        raise RunFolderError(f"{path}: not a JSON status file ({one_line(exc)})") from None
     if not isinstance(status, dict) or status.get("state") not in STATES or not isinstance(status.get("steps"), int):
         raise RunFolderError(
             f'{path}: expected {{"state": {" | ".join(STATES)}, "steps": <int>, ...}}, got {json.dumps(status)[:80]}'
@@ -273,7 +235,7 @@ def model_steps(path: str | Path) -> int:
         with zipfile.ZipFile(path) as archive:
             steps = json.loads(archive.read("data"))["num_timesteps"]
     except (OSError, zipfile.BadZipFile, KeyError, ValueError) as exc:
-        raise RunFolderError(f"{path}: not a Stable-Baselines3 model file ({_one_line(exc)})") from None
+        raise RunFolderError(f"{path}: not a Stable-Baselines3 model file ({one_line(exc)})") from None
     if not isinstance(steps, int) or steps < 0:
         raise RunFolderError(f"{path}: its num_timesteps is {steps!r}, not a step count")
     return steps
@@ -338,38 +300,6 @@ def resume_point(run: str | Path) -> ResumePoint:
     return ResumePoint(steps, model, stats, buffer if is_final and buffer.is_file() else None)
 
 
-def _refuse_unless_free(out: Path, overwrite: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise RunFolderError(f"{out}: exists and is not a folder")
-    if not out.is_dir():
-        return
-    held = sorted(p.name for p in out.iterdir())
-    if not held:
-        return
-    if not overwrite:
-        shown = ", ".join(held[:4]) + (", ..." if len(held) > 4 else "")
-        raise RunFolderError(
-            f"{out} already holds a run ({shown}): add --resume to continue it, --overwrite to move it "
-            "aside and start over, or choose another --output"
-        )
-    cwd = Path.cwd().resolve()
-    if out.resolve() == cwd or out.resolve() in cwd.parents:
-        raise RunFolderError(f"{out}: cannot move aside the folder that holds the current directory")
-
-
-def _move_aside(out: Path) -> Path | None:
-    """Rename a non-empty ``out`` to ``<out>.old-<date>-<time>[-k]``; returns the new name."""
-    if not out.is_dir() or not any(out.iterdir()):
-        return None
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    target, k = out.with_name(f"{out.name}.old-{stamp}"), 1
-    while target.exists():
-        k += 1
-        target = out.with_name(f"{out.name}.old-{stamp}-{k}")
-    os.rename(out, target)
-    return target
-
-
 def _resume_seed(seed: int, steps: int) -> int:
     """Seed of the training envs and the algorithm's generators when resuming at
     ``steps``: fixed by (seed, steps), so a resumed run is reproducible, and not
@@ -388,7 +318,7 @@ def _restore_evaluations(evaluation, save_best, path: Path, steps: int) -> None:
         keep = history["timesteps"] <= steps
         results, lengths = history["results"][keep], history["ep_lengths"][keep]
     except Exception as exc:
-        raise RunFolderError(f"{path}: not an evaluation history ({_one_line(exc)})") from None
+        raise RunFolderError(f"{path}: not an evaluation history ({one_line(exc)})") from None
     evaluation.evaluations_timesteps = [int(t) for t in history["timesteps"][keep]]
     evaluation.evaluations_results = [list(r) for r in results]
     evaluation.evaluations_length = [list(n) for n in lengths]
@@ -436,7 +366,7 @@ def train(
         seconds = (read_status(out) or {}).get("train_seconds", 0.0)
         seconds_before = float(seconds) if isinstance(seconds, (int, float)) else 0.0
     else:
-        _refuse_unless_free(out, overwrite)
+        refuse_unless_free(out, overwrite)
     seed = config.seed if point is None else _resume_seed(config.seed, point.steps)
     eval_episodes = int(hp.get("eval_episodes", 16))
     env = eval_env = None
@@ -450,12 +380,12 @@ def train(
             eval_env = VecNormalize(eval_env, gamma=gamma, training=False, norm_reward=False)
         if point is None:
             kwargs = config.algorithm_kwargs()
-            kwargs["policy_kwargs"] = _policy_kwargs(hp)
+            kwargs["policy_kwargs"] = policy_kwargs(hp)
             policy = kwargs.pop("policy", hp.get("policy", "MlpPolicy"))
             try:
                 model = cls(policy, env, seed=config.seed, tensorboard_log=str(out / "tb"), verbose=verbose, **kwargs)
             except (ValueError, TypeError, AssertionError) as exc:
-                raise ConfigError(f"{config.algo} rejects the configuration: {_one_line(exc)}") from exc
+                raise ConfigError(f"{config.algo} rejects the configuration: {one_line(exc)}") from exc
         else:
             model = _load_model(cls, point.model, env=env, tensorboard_log=str(out / "tb"), verbose=verbose)
             model.set_random_seed(seed)
@@ -463,7 +393,7 @@ def train(
                 try:
                     model.load_replay_buffer(point.replay_buffer)
                 except Exception as exc:
-                    raise RunFolderError(f"{point.replay_buffer}: not a replay buffer ({_one_line(exc)})") from None
+                    raise RunFolderError(f"{point.replay_buffer}: not a replay buffer ({one_line(exc)})") from None
     except BaseException:
         for venv in (env, eval_env):
             if venv is not None:
@@ -472,9 +402,9 @@ def train(
 
     # 2. Only now: the folder.
     stop = _Stop()
-    with _stop_on_signals(stop):
+    with stop_on_signals(stop):
         if overwrite:
-            moved = _move_aside(out)
+            moved = move_aside(out)
             if moved is not None:
                 print(f"moved the old run aside to {moved}", flush=True)
         out.mkdir(parents=True, exist_ok=True)
@@ -496,7 +426,7 @@ def train(
         n = config.n_envs
         eval_freq = max(1, int(hp.get("eval_freq", 200_000)) // n)
         checkpoint_freq = max(1, int(hp.get("checkpoint_freq", 1_000_000)) // n)
-        save_best = _SaveBest(out / "best", normalize, evaluations=out / "evaluations.npz")
+        save_best = SaveBest(out / "best", normalize, evaluations=out / "evaluations.npz")
         evaluation = EvalCallback(
             eval_env,
             n_eval_episodes=eval_episodes,
@@ -554,7 +484,7 @@ def train(
                 **status,
                 train_seconds=round(seconds_before + time.perf_counter() - start, 1),
                 saved=False,
-                error="aborted without saving" if interrupted else f"{type(exc).__name__}: {_one_line(exc)}",
+                error="aborted without saving" if interrupted else f"{type(exc).__name__}: {one_line(exc)}",
             )
             raise
         finally:
@@ -609,7 +539,7 @@ def _load_model(cls, path: Path, **kwargs):
         return cls.load(path, **kwargs)
     except Exception as exc:
         raise RunFolderError(
-            f"{path}: cannot be loaded as a {cls.__name__} model ({type(exc).__name__}: {_one_line(exc)})"
+            f"{path}: cannot be loaded as a {cls.__name__} model ({type(exc).__name__}: {one_line(exc)})"
         ) from None
 
 
@@ -623,7 +553,7 @@ def _load_statistics(path: Path, venv):
         return VecNormalize.load(str(path), venv)
     except Exception as exc:
         raise RunFolderError(
-            f"{path}: cannot be read as VecNormalize statistics for this env ({type(exc).__name__}: {_one_line(exc)})"
+            f"{path}: cannot be read as VecNormalize statistics for this env ({type(exc).__name__}: {one_line(exc)})"
         ) from None
 
 
