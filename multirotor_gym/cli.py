@@ -10,8 +10,9 @@ optional dependency) is one line on stderr, ``multirotor-gym COMMAND: error: ...
 and exit status 2, with no traceback; every option is checked before anything is
 created or loaded. A missing optional dependency names the extra that installs it
 (`multirotor_gym.cli_common.EXTRAS`), e.g. ``pip install 'multirotor-gym[train]'``.
-The parser, the error handling and the ``train`` options shared with
-`multirotor_gym.distributed.cli` are in `multirotor_gym.cli_common`.
+The parser, the error handling, the ``train`` options and the configuration they ask for
+(`multirotor_gym.cli_common.train_config`), shared with `multirotor_gym.distributed.cli`,
+are in `multirotor_gym.cli_common`.
 """
 
 from __future__ import annotations
@@ -21,18 +22,18 @@ import sys
 from pathlib import Path
 
 from multirotor_gym.cli_common import (
-    DEFAULT_ENV,
     PROG,
     Formatter,
     Parser,
     UsageError,
     backend_of,
     check_int,
-    env_overrides,
+    check_train_options,
     is_number,
     require_extras,
     run_command,
     train_arguments,
+    train_config,
 )
 from multirotor_gym.training.config import ConfigError
 
@@ -66,99 +67,16 @@ def train_main(argv: list[str] | None = None) -> int:
 
 
 def _train(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    if args.then_evaluate < 0:
-        raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
-    check_int("--n-envs", args.n_envs, 1)
-    check_int("--total-steps", args.total_steps, 1)
+    check_train_options(args)
     require_extras(f"{PROG} train", "stable_baselines3", "torch")
-    from multirotor_gym.training.config import (
-        TrainConfig,
-        algorithm_class,
-        apply_overrides,
-        load_hyperparams,
-        parse_override,
-    )
-    from multirotor_gym.training.train import load_run_config, new_run_folder, read_status, train
+    from multirotor_gym.training.train import read_status, train
 
-    if args.resume and args.overwrite:
-        raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
-    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
-    if args.n_envs is not None:
-        overrides.append(("n_envs", args.n_envs))
-    if args.total_steps is not None:
-        overrides.append(("total_timesteps", args.total_steps))
-
-    if args.resume:
-        if not args.output:
-            raise ConfigError("--resume needs --output RUN, the run folder to continue")
-        given = [
-            flag
-            for flag, value in (
-                ("--config", args.config),
-                ("--algo", args.algo),
-                ("--env", args.env),
-                ("--seed", args.seed),
-                ("--vehicle", args.vehicle),
-                ("--model", args.model),
-                ("--wind", args.wind),
-                ("--n-envs", args.n_envs),
-                ("--hp", args.hp or None),
-            )
-            if value is not None
-        ]
-        if given:
-            raise ConfigError(
-                f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot "
-                "be given with it (only --total-steps, to train further)"
-            )
-        saved = load_run_config(args.output)
-        config = TrainConfig(
-            algo=saved.algo,
-            env_id=saved.env_id,
-            seed=saved.seed,
-            output=args.output,
-            hyperparams=apply_overrides(saved.hyperparams, overrides),
-        )
-    elif args.config:
-        source = Path(args.config)
-        base = TrainConfig.load(source / "config.toml" if source.is_dir() else source)
-        if args.algo is not None and algorithm_class(args.algo).__name__ != base.algo:
-            raise ConfigError(
-                f"--algo {args.algo} differs from the algorithm of {args.config} ({base.algo}); "
-                "leave --algo out to repeat the run, or train a new one without --config"
-            )
-        if args.env is not None and args.env != base.env_id:
-            raise ConfigError(
-                f"--env {args.env} differs from the env of {args.config} ({base.env_id}); "
-                "leave --env out to repeat the run, or train a new one without --config"
-            )
-        config = TrainConfig(
-            algo=base.algo,
-            env_id=base.env_id,
-            seed=base.seed if args.seed is None else args.seed,
-            output=args.output or new_run_folder(base.output),
-            hyperparams=apply_overrides(base.hyperparams, overrides),
-        )
-    else:
-        algo, env_id, seed = args.algo or "PPO", args.env or DEFAULT_ENV, args.seed or 0
-        task = env_id.split("/")[-1].split("-v")[0].lower()
-        vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
-        output = args.output or f"runs/{task}_{algo.lower()}_{vehicle}" + (f"_seed{seed}" if seed else "")
-        config = TrainConfig(
-            algo=algo,
-            env_id=env_id,
-            seed=seed,
-            output=output,
-            hyperparams=apply_overrides(load_hyperparams(algo, env_id), overrides),
-        )
+    config = train_config(args)
     try:
         out = train(config, progress_bar=not args.no_progress, resume=args.resume, overwrite=args.overwrite)
     except KeyboardInterrupt:  # before training started, or a second Ctrl-C while stopping
-        from pathlib import Path
-
-        from multirotor_gym.training.train import STATUS_FILE, resume_command
+        from multirotor_gym.training.run_folder import STATUS_FILE
+        from multirotor_gym.training.train import resume_command
 
         started = Path(config.output, STATUS_FILE).is_file()
         print(

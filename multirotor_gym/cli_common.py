@@ -9,7 +9,9 @@
   with the extra that installs it;
 * `train_arguments`, `HP_HELP` and `DEFAULT_ENV`: the options of ``multirotor-gym train``,
   and `backend_of`: the ``--backend`` they name;
-* `check_int`, `env_overrides` and `is_number`: checks and overrides from parsed options.
+* `check_int`, `env_overrides` and `is_number`: checks and overrides from parsed options;
+* `check_train_options` and `train_config`: the `TrainConfig` that ``train``'s options ask
+  for, the same on both backends.
 
 Nothing here imports an optional dependency.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from pathlib import Path
 
 from multirotor_gym.training.config import ConfigError
 
@@ -139,6 +142,116 @@ def env_overrides(args) -> list[tuple[str, object]]:
         if value is not None:
             out.append((f"env_kwargs.{key}", float(value) if key == "wind" and is_number(value) else value))
     return out
+
+
+def check_train_options(args: argparse.Namespace) -> None:
+    """A `ConfigError` unless ``train``'s --then-evaluate, --n-envs, --total-steps and
+    --seed (parsed into ``args``) are in range; imports nothing."""
+    if args.then_evaluate < 0:
+        raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
+    check_int("--n-envs", args.n_envs, 1)
+    check_int("--total-steps", args.total_steps, 1)
+    check_int("--seed", args.seed, 0, 2**31)
+
+
+def train_config(args: argparse.Namespace):
+    """The `TrainConfig` that ``train``'s options (parsed into ``args``) ask for, with
+    the overrides --hp, --vehicle, --model, --wind (`env_overrides`), --n-envs and
+    --total-steps applied; a `ConfigError` for options that contradict each other or
+    the run they name:
+
+    * --resume: the run in --output, with its own config.toml (only --total-steps may
+      be given, and with ``--backend rllib`` the Ray options);
+    * --config: that run (config.toml or run folder) repeated with --seed and the
+      overrides, into --output or a new folder next to its own (`new_run_folder`);
+      --algo and --env, if given, must be its own;
+    * otherwise: the recipe of --algo (default PPO) for --env into --output, by default
+      ``runs/<task>_<algo>_<vehicle>`` (``..._<vehicle>_rllib`` with ``--backend
+      rllib``), with ``_seed<N>`` for a seed other than 0.
+
+    Loads the algorithm's module (Stable-Baselines3): call it once the extras are checked.
+    """
+    from multirotor_gym.training.config import (
+        TrainConfig,
+        algorithm_class,
+        apply_overrides,
+        load_hyperparams,
+        parse_override,
+    )
+    from multirotor_gym.training.train import load_run_config, new_run_folder
+
+    rllib = args.backend == "rllib"
+    if args.resume and args.overwrite:
+        raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
+    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
+    if args.n_envs is not None:
+        overrides.append(("n_envs", args.n_envs))
+    if args.total_steps is not None:
+        overrides.append(("total_timesteps", args.total_steps))
+
+    if args.resume:
+        if not args.output:
+            raise ConfigError("--resume needs --output RUN, the run folder to continue")
+        given = [
+            flag
+            for flag, value in (
+                ("--config", args.config),
+                ("--algo", args.algo),
+                ("--env", args.env),
+                ("--seed", args.seed),
+                ("--vehicle", args.vehicle),
+                ("--model", args.model),
+                ("--wind", args.wind),
+                ("--n-envs", args.n_envs),
+                ("--hp", args.hp or None),
+            )
+            if value is not None
+        ]
+        if given:
+            also = ", and the Ray options" if rllib else ""
+            raise ConfigError(
+                f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot "
+                f"be given with it (only --total-steps, to train further{also})"
+            )
+        saved = load_run_config(args.output)
+        return TrainConfig(
+            algo=saved.algo,
+            env_id=saved.env_id,
+            seed=saved.seed,
+            output=args.output,
+            hyperparams=apply_overrides(saved.hyperparams, overrides),
+        )
+    if args.config:
+        source = Path(args.config)
+        base = TrainConfig.load(source / "config.toml" if source.is_dir() else source)
+        if args.algo is not None and algorithm_class(args.algo).__name__ != base.algo:
+            raise ConfigError(
+                f"--algo {args.algo} differs from the algorithm of {args.config} ({base.algo}); "
+                "leave --algo out to repeat the run, or train a new one without --config"
+            )
+        if args.env is not None and args.env != base.env_id:
+            raise ConfigError(
+                f"--env {args.env} differs from the env of {args.config} ({base.env_id}); "
+                "leave --env out to repeat the run, or train a new one without --config"
+            )
+        return TrainConfig(
+            algo=base.algo,
+            env_id=base.env_id,
+            seed=base.seed if args.seed is None else args.seed,
+            output=args.output or new_run_folder(base.output),
+            hyperparams=apply_overrides(base.hyperparams, overrides),
+        )
+    algo, env_id, seed = args.algo or "PPO", args.env or DEFAULT_ENV, args.seed or 0
+    task = env_id.split("/")[-1].split("-v")[0].lower()
+    vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
+    folder = f"runs/{task}_{algo.lower()}_{vehicle}" + ("_rllib" if rllib else "") + (f"_seed{seed}" if seed else "")
+    return TrainConfig(
+        algo=algo,
+        env_id=env_id,
+        seed=seed,
+        output=args.output or folder,
+        hyperparams=apply_overrides(load_hyperparams(algo, env_id), overrides),
+    )
 
 
 def backend_of(argv: list[str]) -> str:

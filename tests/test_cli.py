@@ -16,7 +16,9 @@ import pytest
 
 import multirotor_gym
 from multirotor_gym.cli import env_descriptions, evaluate_main, main, train_main
+from multirotor_gym.cli_common import Parser, train_arguments, train_config
 from multirotor_gym.envs import ENV_IDS
+from multirotor_gym.training.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -120,6 +122,7 @@ BAD_FLAGS = [
     (["--n-envs", "0"], "--n-envs must be an integer >= 1, got 0"),
     (["--total-steps", "-5"], "--total-steps must be an integer >= 1, got -5"),
     (["--then-evaluate", "-1"], "--then-evaluate must be a number of episodes >= 0, got -1"),
+    (["--seed", "-1"], "--seed must be an integer in [0, 2**31), got -1"),
 ]
 
 
@@ -131,6 +134,49 @@ def test_bad_train_flags_name_the_flag_and_range_and_create_nothing(extra, messa
         assert run(["train", *args] if run is main else args) == 2
         assert message in one_error_line(capsys, "multirotor-gym train")
     assert not (tmp_path / "deep").exists()
+
+
+def train_options(*argv: str):
+    """``train``'s options parsed from ``argv``, as both backends parse them."""
+    return train_arguments(Parser(prog="multirotor-gym train")).parse_args(list(argv))
+
+
+@pytest.mark.parametrize(
+    "backend, folder, resume_tail",
+    [
+        ("sb3", "runs/hover_ppo_hex_seed2", "(only --total-steps, to train further)"),
+        ("rllib", "runs/hover_ppo_hex_rllib_seed2", "(only --total-steps, to train further, and the Ray options)"),
+    ],
+)
+def test_train_config_is_the_same_on_both_backends(backend, folder, resume_tail, tmp_path, monkeypatch):
+    """`train_config` builds both backends' configuration: the same overrides, --resume
+    and --config rules and messages; the rllib backend's default folder ends in _rllib
+    and its --resume also takes the Ray options."""
+    pytest.importorskip("stable_baselines3", reason="the [train] extra is not installed")
+    monkeypatch.chdir(tmp_path)
+    given = ("--backend", backend)
+    config = train_config(train_options(*given, "--seed", "2", "--vehicle", "hex", "--n-envs", "4", "--wind", "3"))
+    assert (config.algo, config.seed, config.output, config.n_envs) == ("PPO", 2, folder, 4)
+    assert (config.env_kwargs["vehicle"], config.env_kwargs["wind"]) == ("hex", 3.0)
+    run = tmp_path / "run"
+    run.mkdir()
+    config.save(run / "config.toml")
+
+    with pytest.raises(ConfigError) as error:
+        train_config(train_options(*given, "--output", str(run), "--resume", "--algo", "PPO", "--n-envs", "2"))
+    assert str(error.value).endswith(f"--algo, --n-envs cannot be given with it {resume_tail}")
+    resumed = train_config(train_options(*given, "--output", str(run), "--resume", "--total-steps", "999"))
+    assert (resumed.output, resumed.total_timesteps, resumed.seed) == (str(run), 999, 2)
+    assert {**resumed.hyperparams, "total_timesteps": 0} == {**config.hyperparams, "total_timesteps": 0}
+
+    with pytest.raises(ConfigError, match=r"--algo SAC differs from the algorithm of .* leave --algo out"):
+        train_config(train_options(*given, "--config", str(run), "--algo", "SAC"))
+    with pytest.raises(ConfigError, match=r"--env multirotor_gym/Track-v0 differs from the env of .* leave --env out"):
+        train_config(train_options(*given, "--config", str(run), "--env", "multirotor_gym/Track-v0"))
+    repeat = train_config(train_options(*given, "--config", str(run), "--algo", "ppo", "--seed", "5"))
+    assert (repeat.seed, repeat.output, repeat.hyperparams) == (5, folder, config.hyperparams)
+    with pytest.raises(ConfigError, match="--resume and --overwrite exclude each other"):
+        train_config(train_options(*given, "--output", str(run), "--resume", "--overwrite"))
 
 
 BAD_EVALUATE = [

@@ -155,6 +155,24 @@ def test_bad_options_are_one_line_errors_before_ray_starts(argv, pieces, capsys,
     assert not out.exists()
 
 
+def test_rllib_train_checks_its_run_options_as_the_sb3_path_does(capsys, tmp_path):
+    """--resume and --config follow the SB3 path's rules and messages (`train_config`),
+    before Ray starts."""
+    pytest.importorskip("ray.rllib", reason=NO_EXTRA)
+    run = tmp_path / "run"
+    run.mkdir()
+    _tiny(run).save(run / "config.toml")
+    before = sorted(tmp_path.rglob("*"))
+    rllib = ["train", "--backend", "rllib"]
+    assert main([*rllib, "--output", str(run), "--resume", "--algo", "PPO", "--n-envs", "2"]) == 2
+    refused = "--algo, --n-envs cannot be given with it (only --total-steps, to train further, and the Ray options)"
+    assert refused in one_error_line(capsys, "multirotor-gym train")
+    assert main([*rllib, "--config", str(run), "--env", "multirotor_gym/Track-v0"]) == 2
+    line = one_error_line(capsys, "multirotor-gym train")
+    assert "differs from the env of" in line and "leave --env out to repeat the run" in line
+    assert sorted(tmp_path.rglob("*")) == before
+
+
 def test_a_missing_extra_names_it(monkeypatch, capsys, tmp_path):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now fails as if it were not installed
     assert main(["train", "--backend", "rllib", "--output", str(tmp_path / "run")]) == 2

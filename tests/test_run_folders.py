@@ -22,6 +22,7 @@ import pytest
 
 from multirotor_gym.cli import main
 from multirotor_gym.training.config import ConfigError, TrainConfig, atomic_path, atomic_write_text
+from multirotor_gym.training.run_folder import RunStatus
 from multirotor_gym.training.train import (
     checkpoints,
     load_policy,
@@ -428,6 +429,36 @@ def test_broken_status_file_and_missing_folders(run, tmp_path, capsys):
 def test_evaluate_target_outside_0_1_is_refused(tmp_path, capsys, target):
     assert main(["evaluate", str(tmp_path), "--checkpoints", "--target", target]) == 2
     assert r"--target must be a success rate in (0, 1]" in one_error_line(capsys, "evaluate")
+
+
+def test_run_status_is_written_as_read_status_reads_it(tmp_path):
+    """`RunStatus`, which both backends write with: running, then completed or interrupted
+    (saved, with train_time.txt), or interrupted or failed (not saved) after an error."""
+    status = RunStatus(tmp_path, "resume-me", total_timesteps=100, backend="x")
+    status.running(10, 1.23)
+    assert read_status(tmp_path) == {
+        "state": "running",
+        "steps": 10,
+        "total_timesteps": 100,
+        "backend": "x",
+        "train_seconds": 1.2,
+        "saved": False,
+        "resume": "resume-me",
+    }
+    assert list(read_status(tmp_path))[-1] == "resume"
+    status.ended(60, 5.06, "SIGTERM")
+    assert read_train_time(tmp_path) == (5.1, 60)
+    ended = read_status(tmp_path)
+    assert (ended["state"], ended["steps"], ended["saved"], ended["signal"]) == ("interrupted", 60, True, "SIGTERM")
+    status.ended(100, 9.0)
+    assert read_status(tmp_path)["state"] == "completed" and "signal" not in read_status(tmp_path)
+    status.failed(KeyboardInterrupt(), 70, 6.0)
+    assert read_status(tmp_path)["error"] == "aborted without saving"
+    assert read_status(tmp_path)["state"] == "interrupted" and not read_status(tmp_path)["saved"]
+    status.failed(ValueError("bad\nvalue"), 80, 7.0)
+    failed = read_status(tmp_path)
+    assert (failed["state"], failed["steps"], failed["error"]) == ("failed", 80, "ValueError: bad value")
+    assert read_train_time(tmp_path) == (9.0, 100)  # an error leaves the last saved time
 
 
 def test_atomic_writes_keep_the_old_file_on_failure(tmp_path):

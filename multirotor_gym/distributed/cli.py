@@ -6,8 +6,8 @@ overrides, run folders, ``--config``, ``--resume``, ``--overwrite`` and
 ``--then-evaluate``) plus how the run is spread (`multirotor_gym.distributed.options.RayOptions`).
 User errors are one line, ``multirotor-gym COMMAND: error: ...``, and exit status 2, as
 on the SB3 path; the options are checked before Ray starts. The parser, the error
-handling and the ``train`` options are `multirotor_gym.cli_common`'s, shared with
-`multirotor_gym.cli`.
+handling, the ``train`` options and the configuration they ask for (`train_config`) are
+`multirotor_gym.cli_common`'s, shared with `multirotor_gym.cli`.
 """
 
 from __future__ import annotations
@@ -24,9 +24,11 @@ from multirotor_gym.cli_common import (
     Parser,
     backend_of,
     check_int,
+    check_train_options,
     env_overrides,
     run_command,
     train_arguments,
+    train_config,
 )
 from multirotor_gym.distributed import require
 from multirotor_gym.distributed.options import DEVICES
@@ -99,71 +101,16 @@ def _as_flag(exc: ConfigError) -> ConfigError:
 def _train(args: argparse.Namespace) -> int:
     if args.backend != "rllib":
         raise ConfigError(f"--backend {args.backend}: this entry point trains with --backend rllib")
-    if args.then_evaluate < 0:
-        raise ConfigError(f"--then-evaluate must be a number of episodes >= 0, got {args.then_evaluate}")
-    check_int("--n-envs", args.n_envs, 1)
-    check_int("--total-steps", args.total_steps, 1)
+    check_train_options(args)
     if args.algo is not None and args.algo.upper() != "PPO":
         raise ConfigError(f"--algo {args.algo}: the rllib backend trains PPO recipes only")
     options = _ray_options(args)  # checks the Ray options before anything is imported
     require(f"{PROG} train --backend rllib", "ray", "ray.rllib", "ray.tune", "torch", "stable_baselines3")
     from multirotor_gym.distributed import runs
-    from multirotor_gym.training.config import TrainConfig, apply_overrides, load_hyperparams, parse_override
-    from multirotor_gym.training.train import load_run_config, new_run_folder
 
-    if args.resume and args.overwrite:
-        raise ConfigError("--resume and --overwrite exclude each other: continue the run or start it over")
-    overrides = [parse_override(text) for text in args.hp] + env_overrides(args)
-    if args.n_envs is not None:
-        overrides.append(("n_envs", args.n_envs))
-    if args.total_steps is not None:
-        overrides.append(("total_timesteps", args.total_steps))
-    if args.resume:
-        if not args.output:
-            raise ConfigError("--resume needs --output RUN, the run folder to continue")
-        given = [f for f, v in (("--config", args.config), ("--env", args.env), ("--seed", args.seed)) if v is not None]
-        given += [f"--{k}" for k in ("vehicle", "model", "wind", "n_envs") if getattr(args, k) is not None] + (
-            ["--hp"] if args.hp else []
-        )
-        if given:
-            raise ConfigError(
-                f"--resume continues {args.output} with its own config.toml; {', '.join(given)} cannot be given "
-                "with it (only --total-steps, to train further, and the Ray options)"
-            )
-        saved = load_run_config(args.output)
+    config = train_config(args)
+    if args.resume:  # the run's own Ray options, with the ones given now
         options = _ray_options(args, runs.load_options(args.output))
-        config = TrainConfig(
-            algo=saved.algo,
-            env_id=saved.env_id,
-            seed=saved.seed,
-            output=args.output,
-            hyperparams=apply_overrides(saved.hyperparams, overrides),
-        )
-    elif args.config:
-        source = Path(args.config)
-        base = TrainConfig.load(source / "config.toml" if source.is_dir() else source)
-        if args.env is not None and args.env != base.env_id:
-            raise ConfigError(f"--env {args.env} differs from the env of {args.config} ({base.env_id})")
-        config = TrainConfig(
-            algo=base.algo,
-            env_id=base.env_id,
-            seed=base.seed if args.seed is None else args.seed,
-            output=args.output or new_run_folder(base.output),
-            hyperparams=apply_overrides(base.hyperparams, overrides),
-        )
-    else:
-        env_id, seed = args.env or DEFAULT_ENV, args.seed or 0
-        check_int("--seed", seed, 0, 2**31)
-        task = env_id.split("/")[-1].split("-v")[0].lower()
-        vehicle = Path(args.vehicle).stem if args.vehicle else "quad_x"
-        output = args.output or f"runs/{task}_ppo_{vehicle}_rllib" + (f"_seed{seed}" if seed else "")
-        config = TrainConfig(
-            algo="PPO",
-            env_id=env_id,
-            seed=seed,
-            output=output,
-            hyperparams=apply_overrides(load_hyperparams("PPO", env_id), overrides),
-        )
     out = runs.train(config, options, resume=args.resume, overwrite=args.overwrite)
     status = runs.read_status(out)
     if status["state"] == "interrupted":

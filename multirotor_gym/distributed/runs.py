@@ -41,13 +41,15 @@ from multirotor_gym.distributed import envs
 from multirotor_gym.distributed.options import RayOptions, ray_session, resolve_device
 from multirotor_gym.training.config import ConfigError, TrainConfig, atomic_write_text
 from multirotor_gym.training.run_folder import (
+    STATUS_FILE,
     RunFolderError,
+    RunStatus,
     move_aside,
     one_line,
     refuse_unless_free,
     stop_on_signals,
 )
-from multirotor_gym.training.train import STATUS_FILE, load_run_config, read_status
+from multirotor_gym.training.train import check_same_config, check_steps_left, load_run_config, read_status
 
 OPTIONS_FILE = "rllib.toml"
 FINAL, BEST, CHECKPOINTS = "model", "best", "checkpoints"
@@ -64,11 +66,6 @@ def resume_command(out: str | Path) -> str:
     import shlex
 
     return f"multirotor-gym train --backend rllib --output {shlex.quote(str(out))} --resume"
-
-
-def _write_status(out: Path, state: str, steps: int, **fields) -> None:
-    status = {"state": state, "steps": int(steps), **fields, "resume": resume_command(out)}
-    atomic_write_text(out / STATUS_FILE, json.dumps(status, indent=2) + "\n")
 
 
 def _steps_done(result: dict) -> int:
@@ -308,19 +305,9 @@ def train(
     _check_env(config)
     point = None
     if resume:
-        saved = load_run_config(out)
-        same = lambda c: (c.algo, c.env_id, c.seed, {k: v for k, v in c.hyperparams.items() if k != "total_timesteps"})  # noqa: E731
-        if same(saved) != same(config):
-            raise RunFolderError(
-                f"{out}/config.toml: the run was trained with another configuration than the one given; "
-                "resume continues the run's own configuration (only total_timesteps may change)"
-            )
+        check_same_config(out, config)
         point = latest_checkpoint(out)
-        if point[0] >= config.total_timesteps:
-            raise RunFolderError(
-                f"{out}: already trained {point[0]:,} of its {config.total_timesteps:,} steps; "
-                "give a larger --total-steps to train it further"
-            )
+        check_steps_left(out, config, point[0])
     else:
         refuse_unless_free(out, overwrite)
     hp = config.hyperparams
@@ -373,8 +360,8 @@ def _train_loop(algo, config, options, device, out, point, overwrite, stop, norm
     )
     next_eval = (steps // eval_freq + 1) * eval_freq
     next_checkpoint = (steps // checkpoint_freq + 1) * checkpoint_freq
-    fields = {"total_timesteps": total, "backend": "rllib"}
-    _write_status(out, "running", steps, **fields, train_seconds=round(seconds_before, 1), saved=False)
+    run_status = RunStatus(out, resume_command(out), total_timesteps=total, backend="rllib")
+    run_status.running(steps, seconds_before)
     start = last_log = time.perf_counter()
     start_steps = steps
     try:
@@ -415,21 +402,9 @@ def _train_loop(algo, config, options, device, out, point, overwrite, stop, norm
                 last_log = now
         seconds = seconds_before + time.perf_counter() - start
         save_checkpoint(algo, out / FINAL, steps)
-        atomic_write_text(out / "train_time.txt", f"{seconds:.1f} s for {steps} steps\n")
-        state = "completed" if stop.signal is None else "interrupted"
-        extra = {} if stop.signal is None else {"signal": stop.signal}
-        _write_status(out, state, steps, **fields, train_seconds=round(seconds, 1), saved=True, **extra)
+        run_status.ended(steps, seconds, stop.signal)
     except BaseException as exc:
-        interrupted = isinstance(exc, KeyboardInterrupt)
-        _write_status(
-            out,
-            "interrupted" if interrupted else "failed",
-            steps,
-            **fields,
-            train_seconds=round(seconds_before + time.perf_counter() - start, 1),
-            saved=False,
-            error="aborted without saving" if interrupted else f"{type(exc).__name__}: {one_line(exc)}",
-        )
+        run_status.failed(exc, steps, seconds_before + time.perf_counter() - start)
         raise
     if stop.signal is not None:
         print(

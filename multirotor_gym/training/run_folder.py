@@ -5,12 +5,15 @@
   ``overwrite``, one that can be moved aside); otherwise a `RunFolderError`;
 * `move_aside`: the old folder renamed whole to ``<folder>.old-<date>-<time>``;
 * `stop_on_signals`: SIGINT and SIGTERM ask training to stop and save, a second one aborts;
+* `RunStatus`: writes ``status.json`` while training and at its end, and ``train_time.txt``
+  (`multirotor_gym.training.train.read_status` and ``read_train_time`` read them);
 * `one_line`: an exception's text on one line, for the one-line error messages.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import signal
 import sys
@@ -18,7 +21,12 @@ import threading
 import time
 from pathlib import Path
 
-from multirotor_gym.training.config import ConfigError
+from multirotor_gym.training.config import ConfigError, atomic_write_text
+
+#: A run's state file (`RunStatus`).
+STATUS_FILE = "status.json"
+#: A run's training time, ``<seconds> s for <steps> steps`` (`RunStatus.ended`).
+TRAIN_TIME_FILE = "train_time.txt"
 
 
 class RunFolderError(ConfigError):
@@ -99,3 +107,40 @@ def stop_on_signals(stop):
     finally:
         for signum, old in previous.items():
             signal.signal(signum, old)
+
+
+class RunStatus:
+    """Writes the ``status.json`` of the run folder ``out`` (atomically): ``{"state": ...,
+    "steps": N, **fields, ..., "resume": resume_with}``, with ``fields`` (e.g.
+    ``total_timesteps``) in every status, and at the end ``train_time.txt``."""
+
+    def __init__(self, out: Path, resume_with: str, **fields):
+        self.out, self.resume_with, self.fields = Path(out), resume_with, fields
+
+    def write(self, state: str, steps: int, **fields) -> None:
+        """A status ``state`` at ``steps`` with the run's fields, then ``fields``."""
+        status = {"state": state, "steps": int(steps), **self.fields, **fields, "resume": self.resume_with}
+        atomic_write_text(self.out / STATUS_FILE, json.dumps(status, indent=2) + "\n")
+
+    def running(self, steps: int, seconds: float) -> None:
+        """Status "running" from ``steps``, after ``seconds`` of training before (nothing saved yet)."""
+        self.write("running", steps, train_seconds=round(seconds, 1), saved=False)
+
+    def ended(self, steps: int, seconds: float, signal: str | None = None) -> None:
+        """Once the model is saved at ``steps``: ``train_time.txt`` (``seconds`` in all) and
+        "completed", or "interrupted" with the ``signal`` that stopped training."""
+        atomic_write_text(self.out / TRAIN_TIME_FILE, f"{seconds:.1f} s for {steps} steps\n")
+        state, extra = ("completed", {}) if signal is None else ("interrupted", {"signal": signal})
+        self.write(state, steps, train_seconds=round(seconds, 1), saved=True, **extra)
+
+    def failed(self, exc: BaseException, steps: int, seconds: float) -> None:
+        """Training raised ``exc`` before it saved: "interrupted" for a KeyboardInterrupt
+        (a second signal: aborted without saving), otherwise "failed" with the error."""
+        interrupted = isinstance(exc, KeyboardInterrupt)
+        self.write(
+            "interrupted" if interrupted else "failed",
+            steps,
+            train_seconds=round(seconds, 1),
+            saved=False,
+            error="aborted without saving" if interrupted else f"{type(exc).__name__}: {one_line(exc)}",
+        )

@@ -37,16 +37,18 @@ from pathlib import Path
 import numpy as np
 
 from multirotor_gym.threads import configure_threads
-from multirotor_gym.training.config import ConfigError, TrainConfig, algorithm_class, atomic_path, atomic_write_text
+from multirotor_gym.training.config import ConfigError, TrainConfig, algorithm_class, atomic_path
 from multirotor_gym.training.run_folder import (
+    STATUS_FILE,
+    TRAIN_TIME_FILE,
     RunFolderError,
+    RunStatus,
     move_aside,
     one_line,
     refuse_unless_free,
     stop_on_signals,
 )
 
-STATUS_FILE = "status.json"
 STATES = ("running", "completed", "interrupted", "failed")
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip\Z")
 _TRAIN_TIME = re.compile(r"\s*(\d+(?:\.\d*)?) s for (\d+) steps\s*\Z")
@@ -197,14 +199,9 @@ def read_status(run: str | Path) -> dict | None:
     return status
 
 
-def _write_status(out: Path, state: str, steps: int, **fields) -> None:
-    status = {"state": state, "steps": int(steps), **fields, "resume": resume_command(out)}
-    atomic_write_text(out / STATUS_FILE, json.dumps(status, indent=2) + "\n")
-
-
 def read_train_time(run: str | Path) -> tuple[float, int] | None:
     """(seconds, steps) from the run's ``train_time.txt`` (None when it has none)."""
-    path = Path(run, "train_time.txt")
+    path = Path(run, TRAIN_TIME_FILE)
     if not path.is_file():
         return None
     try:
@@ -445,8 +442,8 @@ def train(
             _restore_evaluations(evaluation, save_best, out / "evaluations.npz", point.steps)
             for callback in (evaluation, checkpointing):
                 callback.n_calls = point.steps // n  # evaluations and checkpoints at the same step counts as before
-        status = {"total_timesteps": total}
-        _write_status(out, "running", done_before, **status, train_seconds=round(seconds_before, 1), saved=False)
+        run_status = RunStatus(out, resume_command(out), total_timesteps=total)
+        run_status.running(done_before, seconds_before)
         start = time.perf_counter()
         try:
             model.learn(
@@ -471,21 +468,9 @@ def train(
             for stale in out.glob("replay_buffer_*_steps.pkl"):
                 if stale != buffer:
                     stale.unlink()
-            atomic_write_text(out / "train_time.txt", f"{seconds:.1f} s for {steps} steps\n")
-            state = "completed" if stop.signal is None else "interrupted"
-            extra = {} if stop.signal is None else {"signal": stop.signal}
-            _write_status(out, state, steps, **status, train_seconds=round(seconds, 1), saved=True, **extra)
+            run_status.ended(steps, seconds, stop.signal)
         except BaseException as exc:
-            interrupted = isinstance(exc, KeyboardInterrupt)
-            _write_status(
-                out,
-                "interrupted" if interrupted else "failed",
-                int(model.num_timesteps),
-                **status,
-                train_seconds=round(seconds_before + time.perf_counter() - start, 1),
-                saved=False,
-                error="aborted without saving" if interrupted else f"{type(exc).__name__}: {one_line(exc)}",
-            )
+            run_status.failed(exc, int(model.num_timesteps), seconds_before + time.perf_counter() - start)
             raise
         finally:
             env.close()
@@ -493,7 +478,7 @@ def train(
     if stop.signal is not None:
         saved = ["model.zip"] + ["vecnormalize.pkl"] * normalize + ([buffer.name] if buffer is not None else [])
         print(
-            f"{stop.signal}: interrupted at step {steps:,} of {total:,}; {', '.join(saved)}, train_time.txt and "
+            f"{stop.signal}: interrupted at step {steps:,} of {total:,}; {', '.join(saved)}, {TRAIN_TIME_FILE} and "
             f"{STATUS_FILE} saved in {out}\n"
             f"resume with: {resume_command(out)}",
             flush=True,
@@ -508,8 +493,9 @@ def _saved_config(out: Path) -> TrainConfig | None:
         return None
 
 
-def _check_resume(out: Path, config: TrainConfig, normalize: bool) -> ResumePoint:
-    """The `ResumePoint` of ``out`` after checking that it can continue ``config``."""
+def check_same_config(out: Path, config: TrainConfig) -> None:
+    """A `RunFolderError` (or `load_run_config`'s) unless the run in ``out`` was trained
+    with ``config``, its total_timesteps aside (both backends' resume)."""
     saved = load_run_config(out)
     same = lambda c: (c.algo, c.env_id, c.seed, {k: v for k, v in c.hyperparams.items() if k != "total_timesteps"})  # noqa: E731
     if same(saved) != same(config):
@@ -517,12 +503,23 @@ def _check_resume(out: Path, config: TrainConfig, normalize: bool) -> ResumePoin
             f"{out}/config.toml: the run was trained with another configuration than the one given; "
             "resume continues the run's own configuration (only total_timesteps may change)"
         )
-    point = resume_point(out)
-    if point.steps >= config.total_timesteps:
+
+
+def check_steps_left(out: Path, config: TrainConfig, steps: int) -> None:
+    """A `RunFolderError` when the run in ``out``, saved at ``steps``, has already trained
+    ``config``'s total_timesteps (both backends' resume)."""
+    if steps >= config.total_timesteps:
         raise RunFolderError(
-            f"{out}: already trained {point.steps:,} of its {config.total_timesteps:,} steps; "
+            f"{out}: already trained {steps:,} of its {config.total_timesteps:,} steps; "
             "give a larger --total-steps to train it further"
         )
+
+
+def _check_resume(out: Path, config: TrainConfig, normalize: bool) -> ResumePoint:
+    """The `ResumePoint` of ``out`` after checking that it can continue ``config``."""
+    check_same_config(out, config)
+    point = resume_point(out)
+    check_steps_left(out, config, point.steps)
     if normalize and not point.statistics.is_file():
         raise RunFolderError(
             f"{point.statistics}: missing; the run normalises observations and cannot resume "
