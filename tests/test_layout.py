@@ -133,6 +133,28 @@ def test_observation_blocks_hold_what_their_names_say(env_id, kwargs):
         assert np.all(env.observation_space.low[layout.slice(name)] <= env.observation_space.high[layout.slice(name)])
 
 
+@pytest.mark.parametrize("frame", ["world", "heading"])
+def test_observation_noise_spares_only_the_heading_frame_s_structural_zero(frame):
+    # In the heading frame the body x axis has no sideways component: R_h[1, 0] = 0 by the
+    # frame's definition, in the noise-free observation and (no noise there) in the noisy one.
+    kwargs = {"observation_frame": frame, "episode_seconds": 0.2}
+    clean, noisy = (gym.make("multirotor_gym/Hover-v0", obs_noise=s, **kwargs) for s in (0.0, 0.02))
+    layout = clean.unwrapped.batch.observation_layout
+    entry = layout.start("attitude") + 3
+    a, _ = clean.reset(seed=4)
+    b, _ = noisy.reset(seed=4)
+    for _ in range(5):
+        action = np.full(clean.action_space.shape, 0.1, dtype=np.float32)
+        a, *_ = clean.step(action)
+        b, *_ = noisy.step(action)
+    diff = np.delete(b - a, entry)
+    assert 0.005 < diff.std() < 0.04  # every other entry carries the 0.02 noise
+    if frame == "heading":
+        assert abs(a[entry]) < 1e-12 and abs(b[entry]) < 1e-12
+    else:  # the world frame's R[1, 0] is a real quantity, noisy like the rest
+        assert b[entry] != a[entry]
+
+
 @pytest.mark.parametrize("env_id", list(ENV_IDS))
 def test_reward_terms_and_info_keys_are_the_declared_ones(env_id):
     env = gym.make(env_id)

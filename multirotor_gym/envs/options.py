@@ -38,7 +38,8 @@ class EnvOptions:
             TimeLimit uses the registered default otherwise).
         randomize: domain randomization (`multirotor_gym.envs.randomization.Randomization`,
             a fraction for every group, a dict per group, True for the default, None off).
-        obs_noise: std of Gaussian noise on every observation entry, in [0, 1].
+        obs_noise: std of Gaussian noise on every observation entry, in [0, 1] (not on the heading
+            frame's attitude entry R_h[1, 0], which is 0 by the frame's definition).
         observation_frame: "world" or "heading" (world vectors turned by the current yaw).
         reward_weights: overrides of the reward weights {term: weight}, each in [-1000, 1000].
         error_integral: None or 0 (off), or the time constant [s, <= 100] of a leaky integral of
