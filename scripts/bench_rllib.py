@@ -58,16 +58,6 @@ def rllib_throughput(runners: int, steps: int, env_id: str, overrides: list[str]
     options = RayOptions(runners=runners, num_cpus=num_cpus)
     times = {"sample": 0.0, "learn": 0.0}
 
-    def timed(key, fn):
-        def wrapper(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                times[key] += time.perf_counter() - start
-
-        return wrapper
-
     original_sample = ppo_module.synchronous_parallel_sample
     ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
     try:
@@ -75,8 +65,8 @@ def rllib_throughput(runners: int, steps: int, env_id: str, overrides: list[str]
         start = time.perf_counter()
         algo = ppo_config(config, options).build_algo()
         build = time.perf_counter() - start
-        ppo_module.synchronous_parallel_sample = timed("sample", original_sample)
-        algo.learner_group.update = timed("learn", algo.learner_group.update)
+        ppo_module.synchronous_parallel_sample = bench_train.timed(times, "sample", original_sample)
+        algo.learner_group.update = bench_train.timed(times, "learn", algo.learner_group.update)
         result = algo.train()  # warm-up: not counted
         done0 = result["num_env_steps_sampled_lifetime"]
         times.update(sample=0.0, learn=0.0)

@@ -62,6 +62,19 @@ LEGACY = {
 # ----------------------------------------------------------------------------- child
 
 
+def timed(times: dict[str, float], key: str, fn):
+    """``fn`` wrapped so that the seconds spent in it add up in ``times[key]``."""
+
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            times[key] += time.perf_counter() - start
+
+    return wrapper
+
+
 def _cpu_snapshot(pids: list[int]) -> tuple[float, float, float] | None:
     """(CPU seconds the whole machine has been busy, this process's, the background
     processes'), or None where /proc does not tell."""
@@ -114,18 +127,8 @@ def _child(spec: dict, steps: int, env_id: str, overrides: list[str]) -> dict:
         env = VecNormalize(env, gamma=float(hp.get("gamma", 0.99)))
     times = {"env": 0.0, "outer": 0.0, "infer": 0.0}
 
-    def timed(key, fn):
-        def wrapper(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                times[key] += time.perf_counter() - start
-
-        return wrapper
-
-    native.step_wait = timed("env", native.step_wait)
-    env.step_wait = timed("outer", env.step_wait)
+    native.step_wait = timed(times, "env", native.step_wait)
+    env.step_wait = timed(times, "outer", env.step_wait)
 
     base = algorithm_class("PPO")
     records = []
@@ -156,7 +159,7 @@ def _child(spec: dict, steps: int, env_id: str, overrides: list[str]) -> dict:
     kwargs["policy_kwargs"] = policy_kwargs
     policy = kwargs.pop("policy", hp.get("policy", "MlpPolicy"))
     model = TimedPPO(policy, env, seed=config.seed, verbose=0, device="cpu", **kwargs)
-    model.policy.forward = timed("infer", model.policy.forward)
+    model.policy.forward = timed(times, "infer", model.policy.forward)
     cpu_start = time.process_time()
     model.learn(total_timesteps=rollout * (1 + measured))
     cpu = time.process_time()

@@ -19,17 +19,9 @@ from multirotor_gym.cli import env_descriptions, evaluate_main, main, train_main
 from multirotor_gym.cli_common import Parser, train_arguments, train_config
 from multirotor_gym.envs import ENV_IDS
 from multirotor_gym.training.config import ConfigError
+from tests.cli_errors import one_error_line
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def one_error_line(capsys, prog: str) -> str:
-    """The single line a user error writes to stderr (no usage block, no traceback)."""
-    captured = capsys.readouterr()
-    lines = [line for line in captured.err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), captured.err
-    assert "Traceback" not in captured.err and not captured.out, captured
-    return lines[0]
 
 
 def test_version_is_the_installed_distribution_s(capsys):

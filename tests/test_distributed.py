@@ -21,18 +21,11 @@ from multirotor_gym.distributed.cli import backend_of
 from multirotor_gym.distributed.options import RayOptions, check_resources
 from multirotor_gym.distributed.tune import Dimension, SweepOptions, apply_sample, parse_dimension, parse_space
 from multirotor_gym.training.config import ConfigError, TrainConfig, load_hyperparams
+from tests.cli_errors import one_error_line
 
 HOVER = "multirotor_gym/Hover-v0"
 NO_EXTRA = "the [distributed] extra is not installed"
 METRIC_KEYS = ("episodes", "success_rate", "crash_rate", "mean_error", "worst_error", "energy")
-
-
-def one_error_line(capsys, prog: str) -> str:
-    captured = capsys.readouterr()
-    lines = [line for line in captured.err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), captured.err
-    assert "Traceback" not in captured.err and not captured.out, captured
-    return lines[0]
 
 
 # ---------------------------------------------------------------- options (no Ray needed)

@@ -226,8 +226,7 @@ def _observation(
     env rows[r]), each block at its offset ``at`` (`_OBSERVATION_SLOTS` order, -1:
     absent), in the heading frame if ``turn``; ``extra`` (B, k) is the task's blocks,
     ``integral`` (B, 3) the error integral (observation frame); ``noise`` (R, D) is added
-    when given (shape (0, 0) for none), except to the heading frame's attitude entry
-    R_h[1, 0], which is 0 by construction; non-finite entries become 0, then every entry is
+    when given (shape (0, 0) for none); non-finite entries become 0, then every entry is
     clipped to [low, high]."""
     n = prev_action.shape[1]
     k = extra.shape[1]
@@ -272,12 +271,6 @@ def _observation(
             row[head + 1] = c * c_ref + s * s_ref
         for j in range(row.shape[0]):
             value = row[j] + noise[r, j] if noise.shape[0] else row[j]
-            if turn and j == att + 3:
-                # R_h[1, 0], the body x axis' sideways component in the heading frame, is 0 by
-                # the frame's definition (an estimate in its own estimated heading frame has it
-                # 0 too): noise there would be a signal no sensor gives, and one that observation
-                # normalisation (std 0 in noise-free training) blows up to its clip bound.
-                value = row[j]
             if not math.isfinite(value):  # a diverged env: keep the observation inside the space
                 value = 0.0
             out[r, j] = min(max(value, low[j]), high[j])
@@ -547,6 +540,13 @@ class EpisodeBatch:
             [first_task if slot == "task" else slot for slot in _OBSERVATION_SLOTS]
         )
         self._no_noise = np.zeros((0, 0))
+        # The std of the noise on each entry. In the heading frame R_h[1, 0] (the body x axis'
+        # sideways component) is 0 by the frame's definition, as it is in an estimate expressed
+        # in its own estimated heading frame: noise there would be a signal no sensor gives, and
+        # one that observation normalisation (std 0 after noise-free training) blows up.
+        self._noise_std = np.full(self.obs_dim, self.obs_noise)
+        if self.task.observation_frame == "heading":
+            self._noise_std[self.observation_layout.start("attitude") + 3] = 0.0
         self._all_rows = np.arange(B, dtype=np.int64)
 
     def _hover_power(self) -> float:
@@ -655,7 +655,7 @@ class EpisodeBatch:
             streams = sim.random.view(rows)
         noise = self._no_noise
         if self.obs_noise > 0:
-            noise = self.obs_noise * streams.standard_normal((rows.size, self.obs_dim))
+            noise = self._noise_std * streams.standard_normal((rows.size, self.obs_dim))
         out = np.empty((rows.size, self.obs_dim), dtype=np.float32)
         extra = task.extra_obs()
         integral = task.to_observation_frame(self.integral) if self.error_integral else self.integral

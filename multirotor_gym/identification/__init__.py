@@ -24,6 +24,20 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(message)
 
 
+def _fit_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `_fit_log`, shared by the csv and ulog subcommands."""
+    p.add_argument("--vehicle", default="quad_x", help="preset or TOML giving mass, inertia, layout (default quad_x)")
+    p.add_argument("--model", default="model3", choices=["model1", "model2", "model3"])
+    p.add_argument("--window", type=float, default=0.1, help="Savitzky-Golay window for derivatives [s]")
+    p.add_argument(
+        "--pipeline",
+        default="flight",
+        choices=["flight", "equation"],
+        help="flight: smoothed regressors, bias terms, stepwise; equation: every model term (default: %(default)s)",
+    )
+    p.add_argument("--out", default="identified.toml", help="vehicle TOML to write (default: %(default)s)")
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = _Parser(
         prog="multirotor-gym identify",
@@ -40,31 +54,13 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     c = sub.add_parser("csv", help="fit a flight log in the CSV schema of identification.logs")
     c.add_argument("log", help="CSV flight log")
-    c.add_argument("--vehicle", default="quad_x", help="preset or TOML giving mass, inertia, layout (default quad_x)")
-    c.add_argument("--model", default="model3", choices=["model1", "model2", "model3"])
-    c.add_argument("--window", type=float, default=0.1, help="Savitzky-Golay window for derivatives [s]")
-    c.add_argument(
-        "--pipeline",
-        default="flight",
-        choices=["flight", "equation"],
-        help="flight: smoothed regressors, bias terms, stepwise; equation: every model term (default: %(default)s)",
-    )
-    c.add_argument("--out", default="identified.toml", help="vehicle TOML to write (default: %(default)s)")
+    _fit_arguments(c)
     u = sub.add_parser("ulog", help="fit a PX4 ULog flight log (topics mapped by identification.ulog)")
     u.add_argument("log", help="PX4 .ulg flight log")
-    u.add_argument("--vehicle", default="quad_x", help="preset or TOML giving mass, inertia, layout (default quad_x)")
-    u.add_argument("--model", default="model3", choices=["model1", "model2", "model3"])
+    _fit_arguments(u)
     u.add_argument("--motor-order", default="px4", help="'px4' or each rotor's PX4 motor, e.g. 1,4,2,3 (default: px4)")
     u.add_argument("--rate", type=float, default=100.0, help="resampling rate [Hz] (default: %(default)s)")
     u.add_argument("--wind", default="auto", choices=["auto", "none"], help="wind estimate or still air (default auto)")
-    u.add_argument("--window", type=float, default=0.1, help="Savitzky-Golay window for derivatives [s]")
-    u.add_argument(
-        "--pipeline",
-        default="flight",
-        choices=["flight", "equation"],
-        help="flight: smoothed regressors, bias terms, stepwise; equation: every model term (default: %(default)s)",
-    )
-    u.add_argument("--out", default="identified.toml", help="vehicle TOML to write (default: %(default)s)")
     f = sub.add_parser("flight", help="multisine flight tests in the simulator, identified and checked open-loop")
     f.add_argument("--out", default="runs/identification_flight", help="report folder (default: %(default)s)")
     f.add_argument("--vehicle", default="quad_x", help="truth vehicle: preset or TOML (default: %(default)s)")

@@ -49,7 +49,9 @@ class WindRamp(WindModel):
 
     def _step(self, dt: float, position: FloatArray, velocity: FloatArray) -> FloatArray:
         # The wind at the start of the interval (the package's timing convention), then advance.
-        wind = self.model.step(dt, position, velocity) * ramp_factor(self._t, self.seconds)[:, None]
+        wind = self.model.step(dt, position, velocity)
+        if self._t.min() < self.seconds:  # after the ramp (most of an episode) the factor is 1
+            wind = wind * ramp_factor(self._t, self.seconds)[:, None]
         self._t += dt
         return wind
 
