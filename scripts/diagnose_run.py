@@ -56,6 +56,7 @@ def main() -> None:
     window = max(1, int(round(success_window(env_id) / batch.sim.control_dt)))
     obs, _ = venv.reset(seed=args.seed)
     rows = {"error": [], "rate": [], "heading": []}
+    offsets = []  # (T, episodes, 3): the position error vector, world NED
     crashed = np.zeros(args.episodes, dtype=bool)
     success = np.zeros(args.episodes, dtype=bool)
     done = np.zeros(args.episodes, dtype=bool)
@@ -70,6 +71,7 @@ def main() -> None:
             psi = np.arctan2(sim.heading[:, 1], sim.heading[:, 0])
             rows["rate"].append(np.linalg.norm(sim.rates, axis=1))
             rows["heading"].append(np.abs((psi - task.yaw_ref + np.pi) % (2 * np.pi) - np.pi))
+            offsets.append(task.position_error().copy())
         first = False
         obs, _, terminated, truncated, info = venv.step(model.predict(normalize_obs(obs), deterministic=True)[0])
         src = info.get("final_info", info)
@@ -96,6 +98,14 @@ def main() -> None:
         if v.size:
             q = np.percentile(v, [50, 90, 100])
             print(f"  worst {name:<8} median {q[0]:8.3f}  90th {q[1]:8.3f}  max {q[2]:8.3f} {unit}")
+    if offsets and alive.any():
+        # A steady offset (trim error) shows as a mean error vector far from zero.
+        mean_offset = np.array(offsets)[-window:].mean(axis=0)[alive]
+        q = np.percentile(mean_offset, [10, 50, 90], axis=0)
+        print(
+            "  mean error vector over the window (target - position, NED) [m], 10th / 50th / 90th percentile: "
+            + ", ".join(f"{axis} {q[0, k]:+.3f} / {q[1, k]:+.3f} / {q[2, k]:+.3f}" for k, axis in enumerate("NED"))
+        )
     if reasons:
         kinds = sorted({r for r, _ in reasons.values()})
         print(

@@ -509,3 +509,21 @@ def test_rate_precision_bonus_follows_the_body_rates():
         _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
         omega = np.linalg.norm(env.batch.sim.rates[0])  # after the step, as the reward sees it
         assert info["reward_rate_precision"] == pytest.approx(1.5 * np.exp(-omega / 0.1))
+
+
+def test_heading_precision_bonus_is_sharp_at_the_reference_and_wraps():
+    """exp(-|yaw - yaw_ref| / 0.1 rad) on the wrapped angle: 1 at the reference, the same
+    for +-d, and a yaw just short of +pi from a reference just past -pi is close to it."""
+    env = make("multirotor_gym/Hover-v0", reward_weights={"heading_precision": 2.0}).unwrapped
+    env.reset(seed=0)
+    assert make("multirotor_gym/Hover-v0").unwrapped.batch.weights["heading_precision"] == 0.0  # off by default
+    for yaw_ref, yaw in ((0.0, 0.0), (0.0, 0.05), (0.0, -0.05), (0.3, 0.0), (-3.1, 3.1)):
+        env.batch.task.yaw_ref[:] = yaw_ref
+        env.batch.sim.state[0, 6:10] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        env.batch.sim.state[0, 10:13] = 0.0
+        _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+        rot = env.batch.sim.rotation[0]
+        gap = abs(np.angle(np.exp(1j * (np.arctan2(rot[1, 0], rot[0, 0]) - yaw_ref))))  # after the step
+        assert gap == pytest.approx(abs(np.angle(np.exp(1j * (yaw - yaw_ref)))), abs=0.01)  # one step hardly turns it
+        assert info["reward_heading_precision"] == pytest.approx(2.0 * np.exp(-gap / 0.1))
+    assert info["reward_heading_precision"] > 2.0 * np.exp(-1.0)  # 2 pi - 6.2 = 0.083 rad apart, not 6.2

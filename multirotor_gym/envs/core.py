@@ -77,6 +77,7 @@ _KERNEL_COLUMNS = np.array(
             "smoothness",
             "energy",
             "rate_precision",
+            "heading_precision",
             "alive",
             "crash",
         )
@@ -84,6 +85,7 @@ _KERNEL_COLUMNS = np.array(
     dtype=np.int64,
 )
 RATE_PRECISION_SCALE = 0.1  # rad/s
+HEADING_PRECISION_SCALE = 0.1  # rad
 #: Success rules that command a heading hold it within this [rad] (5 deg).
 HEADING_TOLERANCE = math.radians(5.0)
 
@@ -112,7 +114,7 @@ def _common_terms(
 ):
     """Per env: the weighted reward components of STEP_TERMS, the term computed in
     slot i in column ``col[i]`` (slots in the order of `_KERNEL_COLUMNS`) (+weight * bonus for
-    "position" and "precision", on |err| + offset, "rate_precision" and "alive";
+    "position" and "precision", on |err| + offset, "rate_precision", "heading_precision" and "alive";
     -weight * capped penalty for the other shaping terms; -weight once for "crash"),
     their sum (``reward``), |position error| and |body rates| (``norms``) and the
     termination code (0 running, 1 ground contact, 2 out of bounds, 3 diverged)."""
@@ -129,7 +131,8 @@ def _common_terms(
         terms[b, col[1]] = weights[col[1]] * math.exp(-(e + offset[b]) / PRECISION_SCALE)
         terms[b, col[2]] = -weights[col[2]] * min(math.sqrt(dv), 5.0)
         terms[b, col[3]] = -weights[col[3]] * (1.0 - rot[b, 2, 2])
-        terms[b, col[4]] = -weights[col[4]] * (1.0 - math.cos(math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]))
+        yaw_error = math.atan2(rot[b, 1, 0], rot[b, 0, 0]) - yaw_ref[b]
+        terms[b, col[4]] = -weights[col[4]] * (1.0 - math.cos(yaw_error))
         rate_norm = math.sqrt(x[b, 10] ** 2 + x[b, 11] ** 2 + x[b, 12] ** 2)
         norms[b, 0] = e
         norms[b, 1] = rate_norm
@@ -137,6 +140,10 @@ def _common_terms(
         terms[b, col[6]] = -weights[col[6]] * smooth / n
         terms[b, col[7]] = -weights[col[7]] * min(power[b] / hover_power, 5.0)
         terms[b, col[8]] = weights[col[8]] * math.exp(-rate_norm / RATE_PRECISION_SCALE)
+        # Ours: 1 - cos is flat near the reference (0.004 at 5 deg), so the heading term
+        # alone barely rewards the last degrees; this bonus is sharp there, like "precision".
+        yaw_gap = abs(math.atan2(math.sin(yaw_error), math.cos(yaw_error)))
+        terms[b, col[9]] = weights[col[9]] * math.exp(-yaw_gap / HEADING_PRECISION_SCALE)
         code = 0
         if e > bound or -x[b, 2] > ceiling:
             code = 2
@@ -153,8 +160,8 @@ def _common_terms(
             for k in range(terms.shape[1]):
                 terms[b, k] = 0.0  # no meaningful shaping (nor alive bonus) on a diverged state
         else:
-            terms[b, col[9]] = weights[col[9]]  # alive
-        terms[b, col[10]] = -weights[col[10]] if code > 0 else 0.0  # crash
+            terms[b, col[10]] = weights[col[10]]  # alive
+        terms[b, col[11]] = -weights[col[11]] if code > 0 else 0.0  # crash
         total = 0.0
         for k in range(terms.shape[1]):
             total += terms[b, k]
