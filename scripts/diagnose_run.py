@@ -3,7 +3,7 @@ rate and heading error over the task's final success window, and which part of
 the success rule each failing episode missed.
 
     python scripts/diagnose_run.py runs/hover_ppo_quad_x [--episodes 100] [--seed 100000]
-        [--which best] [--set randomize=0.2 --set obs_noise=0.01]
+        [--which best] [--stochastic] [--set randomize=0.2 --set obs_noise=0.01]
 
 Seeds default to 100000.. (not used by training's evaluations). ``--set`` overrides
 an env option (TOML value) on top of the run's own ``env_kwargs``.
@@ -40,6 +40,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=100_000)
     parser.add_argument("--which", default="best", help="best, final or a checkpoint's step count")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions as in training (default: the mean)")
     parser.add_argument("--set", type=_option, action="append", default=[], metavar="NAME=VALUE")
     args = parser.parse_args()
     model, normalize_obs, config = load_policy(args.run, args.which)
@@ -73,7 +74,9 @@ def main() -> None:
             rows["heading"].append(np.abs((psi - task.yaw_ref + np.pi) % (2 * np.pi) - np.pi))
             offsets.append(task.position_error().copy())
         first = False
-        obs, _, terminated, truncated, info = venv.step(model.predict(normalize_obs(obs), deterministic=True)[0])
+        obs, _, terminated, truncated, info = venv.step(
+            model.predict(normalize_obs(obs), deterministic=not args.stochastic)[0]
+        )
         src = info.get("final_info", info)
         rows["error"].append(np.asarray(src["position_error"], dtype=float))
         for i in np.flatnonzero(terminated & ~done):

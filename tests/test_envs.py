@@ -527,3 +527,39 @@ def test_heading_precision_bonus_is_sharp_at_the_reference_and_wraps():
         assert gap == pytest.approx(abs(np.angle(np.exp(1j * (yaw - yaw_ref)))), abs=0.01)  # one step hardly turns it
         assert info["reward_heading_precision"] == pytest.approx(2.0 * np.exp(-gap / 0.1))
     assert info["reward_heading_precision"] > 2.0 * np.exp(-1.0)  # 2 pi - 6.2 = 0.083 rad apart, not 6.2
+
+
+@pytest.mark.parametrize("randomize", [None, {"motor": 0.3, "battery": 0.3}])
+def test_rotor_speed_action_holds_the_commanded_speeds(randomize):
+    """action="rotor_speed": a constant command a -> Omega* = (a + 1)/2 Omega_max, held by
+    the ESC speed loop designed on the nominal motor: every rotor settles within 1 % of
+    its command in 0.3 s, and within 5 % when the motor and battery differ by up to 30 %
+    (a P loop keeps a small steady error; the same voltage would miss by up to about 30 %)."""
+    from multirotor_gym.control import ControlAllocator
+
+    venv = gym.make_vec(
+        "multirotor_gym/Hover-v0",
+        num_envs=16,
+        vectorization_mode="vector_entry_point",
+        action="rotor_speed",
+        randomize=randomize,
+    )
+    venv.reset(seed=4)
+    batch = venv.unwrapped.batch
+    omega_max = ControlAllocator(batch.sim.spec).max_speed
+    command = np.tile(np.array([-0.1, 0.0, 0.05, -0.05], dtype=np.float32), (16, 1))
+    for _ in range(30):
+        venv.step(command)
+    target = 0.5 * (command + 1.0) * omega_max
+    assert batch.sim.rotor_speed == pytest.approx(target, rel=0.05 if randomize else 0.01)
+    assert np.all(batch.steps == 30)  # no episode ended (nothing restarted the rotors)
+    venv.close()
+
+
+def test_action_option_errors_name_the_field():
+    with pytest.raises(ValueError, match=r"action must be one of \['voltage', 'rotor_speed'\], got 'rpm'"):
+        make("multirotor_gym/Hover-v0", action="rpm")
+    env = make("multirotor_gym/Hover-v0", action="rotor_speed").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match='voltage_to_action needs action="voltage"'):
+        env.voltage_to_action(np.full(4, 10.0))

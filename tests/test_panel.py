@@ -151,6 +151,17 @@ def test_training_condition_and_wind_task_defaults():
     assert rows[2].status == "skipped" and rows[2].reason.startswith("same as nominal")
 
 
+def test_rotor_speed_run_gets_a_baseline_that_drives_voltages():
+    """A policy commanding rotor speeds is compared with the cascaded baseline, which
+    outputs voltages: the baseline row runs on the same condition with the voltage action."""
+    nominal = [Condition("nominal", {}, "nominal")]
+    rows = run_panel(
+        HOVER, zero_policy, {"action": "rotor_speed", "episode_seconds": 0.5}, episodes=2, conditions=nominal
+    )
+    assert rows[0].status == "ran", rows[0].reason
+    assert rows[0].baseline["crash_rate"] == 0.0  # the baseline flew, it was not fed speed commands
+
+
 def test_failed_row_is_reported_not_raised():
     bad = [Condition("nominal", {}, "nominal"), Condition("bad model", {"model": "model9"}, "model")]
     rows = run_panel(HOVER, zero_policy, {"episode_seconds": 0.1}, episodes=1, conditions=bad)

@@ -103,12 +103,12 @@ class PolicyController(Controller):
         model: an SB3 model (anything with ``predict``).
         normalize_obs: the observation normalisation it was trained with (identity if None).
         env_id: the env it was trained on (it flies the scenarios of that env's kind).
-        env_kwargs: the env options of its training that shape the observation.
+        env_kwargs: the env options of its training that shape the observation and the action.
         vehicle: the vehicle it was trained on (None: any).
     """
 
-    #: Training options that change what the policy observes (the rest is the scenario's).
-    OBSERVATION_OPTIONS = ("observation_frame", "error_integral", "obs_noise")
+    #: Training options that change what the policy observes or commands (the rest is the scenario's).
+    OBSERVATION_OPTIONS = ("observation_frame", "error_integral", "obs_noise", "action")
 
     def __init__(
         self,

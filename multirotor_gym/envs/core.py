@@ -59,6 +59,7 @@ _REASON_NAMES = np.array(TERMINATION_REASONS, dtype=object)
 POSITION_SCALE = 1.0  # m
 PRECISION_SCALE = 0.1  # m
 OBSERVATION_FRAMES = ("world", "heading")
+ACTIONS = ("voltage", "rotor_speed")
 #: Reward components the step kernel computes (its columns: `REWARD_TERMS` offsets).
 STEP_TERMS = KERNEL_TERMS
 _STEP_KEYS = tuple(f"reward_{name}" for name in STEP_TERMS)
@@ -469,6 +470,8 @@ class EpisodeBatch:
         obs_noise = check_number(
             "obs_noise", obs_noise, 0.0, MAX_OBS_NOISE, "(std of the Gaussian noise on every observation entry)"
         )
+        if o.action not in ACTIONS:
+            raise ValueError(f"action must be one of {list(ACTIONS)}, got {o.action!r}")
         if observation_frame not in OBSERVATION_FRAMES:
             raise ValueError(f"observation_frame must be one of {list(OBSERVATION_FRAMES)}, got {observation_frame!r}")
         if error_integral is not None:
@@ -496,6 +499,12 @@ class EpisodeBatch:
         if wind_model is not None and ramp > 0.0:
             wind_model = WindRamp(wind_model, ramp)
         self.sim = BatchedSimulation(o.vehicle, num_envs, o.model, control_hz, physics_hz, wind_model, o.randomize)
+        self.speed_loop = None
+        if o.action == "rotor_speed":
+            from multirotor_gym.control.allocation import ControlAllocator, RotorSpeedController
+
+            self.speed_loop = RotorSpeedController(self.sim.spec, control_hz, model=self.sim.model)
+            self.max_speed = ControlAllocator(self.sim.spec, model=self.sim.model).max_speed
         self.rotor_effectiveness = o.rotor_effectiveness
         if self.rotor_effectiveness is not None:  # checked now (set_parameter's one-line errors); applied per reset
             self.sim.set_parameter(np.arange(num_envs), "rotor_effectiveness", self.rotor_effectiveness)
@@ -582,7 +591,21 @@ class EpisodeBatch:
     def voltage_to_action(self, voltage) -> np.ndarray:
         """The actions (B, N) that command ``voltage`` (B, N) [V]: the inverse of the
         action map, per env (so model-based controllers can drive the raw interface)."""
+        if self.speed_loop is not None:
+            raise ValueError(
+                'voltage_to_action needs action="voltage": this env\'s actions command rotor speeds '
+                "(controllers that output voltages drive an env made with the default action)"
+            )
         return np.clip((np.asarray(voltage, dtype=np.float64) - self._volt_mid) / self._volt_half, -1.0, 1.0)
+
+    def action_voltage(self, action: np.ndarray) -> np.ndarray:
+        """The motor voltages (B, N) [V] that a checked action (B, N) commands (`EnvOptions.action`)."""
+        if self.speed_loop is None:
+            return self._volt_mid + action * self._volt_half
+        sim = self.sim
+        volts = self.speed_loop(0.5 * (action + 1.0) * self.max_speed, sim.rotor_speed, sim.air_velocity, sim.rates)
+        # This env's own battery limit (randomization moves V_max).
+        return np.clip(volts, self._volt_mid - self._volt_half, self._volt_mid + self._volt_half)
 
     def check_action(self, action, batch: bool) -> np.ndarray:
         """The action as a (B, N) float64 array clipped to [-1, 1]; ValueError (naming
@@ -594,7 +617,7 @@ class EpisodeBatch:
     def step(self, action: np.ndarray):
         """Advance all envs one control step with a checked (B, N) action.
         Returns (reward, terminated, truncated, reason_codes)."""
-        self.sim.step(self._volt_mid + action * self._volt_half)
+        self.sim.step(self.action_voltage(action))
         self.task.advance()
         self.steps += 1
         sim, w, task = self.sim, self.weights, self.task

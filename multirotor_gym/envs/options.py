@@ -48,6 +48,11 @@ class EnvOptions:
             aerodynamic loads, one number for every rotor or N values (e.g. [0.7, 1, 1, 1]:
             rotor 1 gives 70 % of its forces, moments and drag torque); None: healthy.
             Applied at every reset, after domain randomization.
+        action: what the action commands (ours): "voltage" (default), a_i in [-1, 1] ->
+            the motor voltage V_min + (a_i + 1)/2 (V_max - V_min); or "rotor_speed", a_i ->
+            the commanded speed Omega*_i = (a_i + 1)/2 Omega_max, held by the rotor speed
+            loop of an ESC (`multirotor_gym.control.RotorSpeedController`, designed on the
+            nominal vehicle: under randomization it is the ESC of the datasheet motor).
     """
 
     vehicle: str | VehicleSpec | os.PathLike = "quad_x"
@@ -62,6 +67,7 @@ class EnvOptions:
     reward_weights: dict[str, float] | None = None
     error_integral: float | None = None
     rotor_effectiveness: float | tuple[float, ...] | list[float] | None = None
+    action: str = "voltage"
 
     @classmethod
     def from_kwargs(cls, kwargs: dict[str, Any]) -> EnvOptions:

@@ -259,8 +259,13 @@ def run_panel(
                 row.policy = evaluate_policy_fn(env_id, act, episodes, seed, **kwargs)
                 if baseline is not None:
                     design = resolved if baseline == "flown" else trained_resolved
+                    # The baseline outputs voltages, whatever the policy's action commands.
                     row.baseline = evaluate_policy_fn(
-                        env_id, baseline_policy(resolved, design, seed), episodes, seed, **kwargs
+                        env_id,
+                        baseline_policy(resolved, design, seed),
+                        episodes,
+                        seed,
+                        **{**kwargs, "action": "voltage"},
                     )
         except Exception as exc:  # reported in the table, the other rows still run
             row.status, row.reason = "failed", f"{type(exc).__name__}: {exc}"
