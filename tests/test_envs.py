@@ -433,6 +433,30 @@ def test_error_integral_observation():
         assert np.abs(integral).max() > 0.01  # the test saw a non-trivial integral
 
 
+def test_error_integral_radius_integrates_only_near_the_target():
+    """With error_integral_radius r the update takes in e only while |e| < r (the
+    decay goes on): far from the target the integral stays zero; an episode that
+    passes in and out of the radius follows the gated update step by step."""
+    tau, radius = 0.5, 1.0
+    env = make("multirotor_gym/Hover-v0", error_integral=tau, error_integral_radius=radius).unwrapped
+    a = np.exp(-env.batch.sim.control_dt / tau)
+    rng = np.random.default_rng(3)
+    inside = outside = 0
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        integral = np.zeros(3)
+        for _ in range(100):
+            obs = env.step(rng.uniform(-0.2, 0.2, 4).astype(np.float32))[0]
+            error = env.batch.task.target[0] - env.state[0:3]
+            near = np.linalg.norm(error) < radius
+            inside, outside = inside + near, outside + (not near)
+            integral = a * integral + (1 - a) * tau * error * near
+            np.testing.assert_allclose(obs[-3:], integral, rtol=1e-5, atol=1e-7)
+    assert inside > 50 and outside > 50  # both branches ran
+    with pytest.raises(ValueError, match=r"error_integral_radius must be a number in \(0, 100\] m, got 0"):
+        make("multirotor_gym/Hover-v0", error_integral=tau, error_integral_radius=0)
+
+
 def test_heading_frame_makes_hover_yaw_invariant():
     """Two flights that differ only by a turn of everything (vehicle about the target,
     yaw reference) about the vertical: the physics keeps them turned copies of each

@@ -18,6 +18,10 @@ new error e as I <- a I + (1 - a) tau e, a = exp(-dt / tau), and zero at an
 episode's start: a constant error e gives I -> tau e. A memoryless policy can
 only hold an offset-free hover if its trim is exact; with I it can act like the
 integral term of a PID controller (steady wind, a trim that drifts in training).
+With ``error_integral_radius=r`` the update takes in e only while |e| < r
+(conditional integration): the integral then measures the small steady offsets
+near the target instead of the start transient, which otherwise sets its scale
+(and the observation normalisation's).
 
 ``observation_frame="heading"`` (ours) expresses every world vector of the
 observation (position error, velocity and the task block's vectors) in the
@@ -299,6 +303,7 @@ _OBSERVATION_SLOTS = (
 
 
 MAX_EPISODE_SECONDS = 3600.0  # s
+MAX_ERROR_INTEGRAL_RADIUS = 100.0  # m
 MAX_OBS_NOISE = 1.0  # std, in the observation's units (m, m/s, rad/s, ...)
 MAX_ERROR_INTEGRAL = 100.0  # s
 MAX_REWARD_WEIGHT = 1000.0
@@ -483,6 +488,9 @@ class EpisodeBatch:
             check_number(
                 "error_integral", error_integral, 0.0, MAX_ERROR_INTEGRAL, "s (None or 0: off; else the time constant)"
             )
+        radius = o.error_integral_radius
+        if radius is not None:
+            radius = check_number("error_integral_radius", radius, 0.0, MAX_ERROR_INTEGRAL_RADIUS, "m", low_open=True)
         weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
         if reward_weights is not None and not isinstance(reward_weights, Mapping):
             raise ValueError(
@@ -512,6 +520,7 @@ class EpisodeBatch:
         self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
         self.obs_noise = obs_noise
         self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
+        self.error_integral_radius = radius
         self.weights = weights
 
         spec = self.sim.spec
@@ -626,7 +635,11 @@ class EpisodeBatch:
         if self.error_integral:
             decay = math.exp(-sim.control_dt / self.error_integral)
             self.integral *= decay
-            self.integral += (1.0 - decay) * self.error_integral * error
+            if self.error_integral_radius is None:
+                self.integral += (1.0 - decay) * self.error_integral * error
+            else:
+                near = np.linalg.norm(error, axis=1, keepdims=True) < self.error_integral_radius
+                self.integral += (1.0 - decay) * self.error_integral * error * near
         _common_terms(
             sim.state,
             sim.rotation,

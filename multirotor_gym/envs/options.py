@@ -44,6 +44,9 @@ class EnvOptions:
         reward_weights: overrides of the reward weights {term: weight}, each in [-1000, 1000].
         error_integral: None or 0 (off), or the time constant [s, <= 100] of a leaky integral of
             the position error appended to the observation.
+        error_integral_radius: None (integrate always) or a radius [m] in (0, 100]: the
+            integral takes in the error only while |e| is below it (conditional integration,
+            the anti-windup of PID practice), so that start transients do not swamp it.
         rotor_effectiveness: actuator fault (ours): a factor in [0, 1] on each rotor's
             aerodynamic loads, one number for every rotor or N values (e.g. [0.7, 1, 1, 1]:
             rotor 1 gives 70 % of its forces, moments and drag torque); None: healthy.
@@ -66,6 +69,7 @@ class EnvOptions:
     observation_frame: str = "world"
     reward_weights: dict[str, float] | None = None
     error_integral: float | None = None
+    error_integral_radius: float | None = None
     rotor_effectiveness: float | tuple[float, ...] | list[float] | None = None
     action: str = "voltage"
 
