@@ -169,6 +169,12 @@ def test_policy_controllers_fly_only_their_kind():
     r = run_suite(p, scenarios=["hover-hold", "circle-fast"], repeats=1, progress=False, durations=DUR)
     assert "hover-hold" in r["scenarios"] and "circle-fast" in r["skipped"]
     assert p.env_kwargs() == {"observation_frame": "heading"}
+    # What the policy observes and commands travels with it; the training conditions do not.
+    trained = {"error_integral": 2.0, "error_integral_radius": 0.5, "action": "rotor_speed", "randomize": 0.2}
+    p = PolicyController(Model(), env_kwargs={**trained, "obs_noise": 0.01, "wind": "light"})
+    assert p.env_kwargs() == {k: v for k, v in trained.items() if k != "randomize"}
+    r = run_suite(p, scenarios=["hover-hold"], repeats=1, progress=False, durations=DUR)
+    assert "hover-hold" in r["scenarios"]  # the scenario env took the speed action
 
 
 def test_report_and_cli(tmp_path, capsys):

@@ -108,7 +108,7 @@ class PolicyController(Controller):
     """
 
     #: Training options that change what the policy observes or commands (the rest is the scenario's).
-    OBSERVATION_OPTIONS = ("observation_frame", "error_integral", "obs_noise", "action")
+    OBSERVATION_OPTIONS = ("observation_frame", "error_integral", "error_integral_radius", "obs_noise", "action")
 
     def __init__(
         self,
