@@ -169,7 +169,10 @@ def zoo_yaml_text(algo: str, tables: dict[str, dict[str, Any]] | None = None) ->
     ]
     for env_id, hp in tables.items():
         options = zoo_train_options(hp)
-        text = yaml.safe_dump({env_id: zoo_hyperparams(algo, env_id, hp)}, sort_keys=False, width=120)
+        # No anchors/aliases: the train and eval env_kwargs share one dict, and a reader
+        # of the file should see both written out.
+        dumper = type("NoAliasDumper", (yaml.SafeDumper,), {"ignore_aliases": lambda self, data: True})
+        text = yaml.dump({env_id: zoo_hyperparams(algo, env_id, hp)}, Dumper=dumper, sort_keys=False, width=120)
         lines += ["", f"# {env_id}: " + (" ".join(options) if options else "no evaluation or checkpoint options")]
         lines += text.rstrip("\n").splitlines()
     return "\n".join(lines) + "\n"

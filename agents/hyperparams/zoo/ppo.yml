@@ -18,6 +18,9 @@ multirotor_gym/Hover-v0:
   env_kwargs:
     observation_frame: heading
     error_integral: 2.0
+    error_integral_radius: 0.5
+    reward_weights:
+      heading_precision: 0.3
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
@@ -26,6 +29,9 @@ multirotor_gym/Hover-v0:
       env_kwargs:
         observation_frame: heading
         error_integral: 2.0
+        error_integral_radius: 0.5
+        reward_weights:
+          heading_precision: 0.3
 
 # multirotor_gym/WindHover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/WindHover-v0:
