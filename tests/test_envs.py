@@ -78,10 +78,11 @@ def test_same_seed_same_trajectory_different_seed_differs(env_id):
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
+@pytest.mark.parametrize("obs_noise", [0.01, (0.0, 0.02)])
 @pytest.mark.parametrize("env_id", IDS)
-def test_single_and_vector_envs_agree(env_id):
+def test_single_and_vector_envs_agree(env_id, obs_noise):
     n = 3
-    kwargs = dict(randomize=True, obs_noise=0.01, episode_seconds=0.5)
+    kwargs = dict(randomize=True, obs_noise=obs_noise, episode_seconds=0.5)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     vobs, _ = venv.reset(seed=10)
@@ -167,6 +168,9 @@ BAD_KWARGS = [
     (dict(obs_noise=-0.1), ValueError, r"obs_noise must be a number in \[0, 1\]"),
     (dict(obs_noise=5.0), ValueError, r"obs_noise must be a number in \[0, 1\]"),
     (dict(obs_noise=True), ValueError, "obs_noise must be a number .*got bool"),
+    (dict(obs_noise=(0.02, 0.01)), ValueError, r"obs_noise range must have low <= high, got \(0.02, 0.01\)"),
+    (dict(obs_noise=[0.01]), ValueError, r"obs_noise as a range must be a pair \(low, high\)"),
+    (dict(obs_noise=(0.0, 2.0)), ValueError, r"obs_noise must be a number in \[0, 1\]"),
     (dict(reward_weights={"speed": 1.0}), ValueError, "unknown reward weight 'speed'"),
     (dict(reward_weights=[1, 2]), ValueError, r"reward_weights must be a dict \{name: weight\}.*got list"),
     (dict(reward_weights={"crash": "10"}), ValueError, r"reward weight 'crash' must be a number in \[-1000, 1000\]"),

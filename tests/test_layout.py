@@ -183,3 +183,29 @@ def test_documentation_tables_list_every_declared_field(kind):
         assert "`progress`" in waypoint and "| -10 |" in waypoint
     with pytest.raises(ValueError, match="kind must be one of"):
         markdown("rewards")
+
+
+def test_observation_noise_range_draws_one_std_per_episode():
+    # obs_noise=(low, high): each episode's noise has one std, drawn in [low, high]; the
+    # dynamics are untouched (the same actions fly the same states), so noisy minus clean
+    # observations are the noise alone.
+    kwargs = {"observation_frame": "heading", "episode_seconds": 0.6}
+    clean = gym.make("multirotor_gym/Hover-v0", obs_noise=0.0, **kwargs)
+    noisy = gym.make("multirotor_gym/Hover-v0", obs_noise=(0.005, 0.05), **kwargs)
+    entry = clean.unwrapped.batch.observation_layout.start("attitude") + 3
+    action = np.full(clean.action_space.shape, 0.05, dtype=np.float32)
+    stds = []
+    for seed in range(8):
+        a, _ = clean.reset(seed=seed)
+        b, _ = noisy.reset(seed=seed)
+        diffs = [np.delete(b - a, entry)]
+        for _ in range(50):
+            a, *_ = clean.step(action)
+            b, *_ = noisy.step(action)
+            diffs.append(np.delete(b - a, entry))
+        diffs = np.array(diffs)
+        first, second = diffs[:25].std(), diffs[25:].std()
+        assert abs(first - second) < 0.15 * first  # one std for the whole episode
+        stds.append(diffs.std())
+    assert min(stds) > 0.005 * 0.9 and max(stds) < 0.05 * 1.1
+    assert max(stds) > 2 * min(stds)  # the std differs from episode to episode

@@ -305,6 +305,22 @@ _OBSERVATION_SLOTS = (
 MAX_EPISODE_SECONDS = 3600.0  # s
 MAX_ERROR_INTEGRAL_RADIUS = 100.0  # m
 MAX_OBS_NOISE = 1.0  # std, in the observation's units (m, m/s, rad/s, ...)
+
+
+def check_obs_noise(value) -> float | tuple[float, float]:
+    """``obs_noise`` as a std in [0, MAX_OBS_NOISE], or as a (low, high) pair of them
+    with low <= high (a std drawn uniformly per episode); else ValueError naming it."""
+    unit = "(std of the Gaussian noise on every observation entry)"
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2:
+            raise ValueError(f"obs_noise as a range must be a pair (low, high) of stds, got {value!r}")
+        low, high = (check_number("obs_noise", v, 0.0, MAX_OBS_NOISE, unit) for v in value)
+        if low > high:
+            raise ValueError(f"obs_noise range must have low <= high, got {value!r}")
+        return (low, high)
+    return check_number("obs_noise", value, 0.0, MAX_OBS_NOISE, unit)
+
+
 MAX_ERROR_INTEGRAL = 100.0  # s
 MAX_REWARD_WEIGHT = 1000.0
 
@@ -472,9 +488,7 @@ class EpisodeBatch:
         control_hz, physics_hz = check_rates(control_hz, physics_hz)
         seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
         check_number("episode_seconds", seconds, 1.0 / control_hz, MAX_EPISODE_SECONDS, "s")
-        obs_noise = check_number(
-            "obs_noise", obs_noise, 0.0, MAX_OBS_NOISE, "(std of the Gaussian noise on every observation entry)"
-        )
+        obs_noise = check_obs_noise(obs_noise)
         if o.action not in ACTIONS:
             raise ValueError(f"action must be one of {list(ACTIONS)}, got {o.action!r}")
         if observation_frame not in OBSERVATION_FRAMES:
@@ -518,7 +532,9 @@ class EpisodeBatch:
             self.sim.set_parameter(np.arange(num_envs), "rotor_effectiveness", self.rotor_effectiveness)
         self.max_steps = max(1, int(round(seconds * control_hz)))
         self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
-        self.obs_noise = obs_noise
+        self.obs_noise = obs_noise  # a std, or (low, high): a std drawn per episode
+        self._noise_range = obs_noise if isinstance(obs_noise, tuple) else None
+        noise_high = obs_noise[1] if self._noise_range else obs_noise
         self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         self.error_integral_radius = radius
         self.weights = weights
@@ -569,9 +585,11 @@ class EpisodeBatch:
         # sideways component) is 0 by the frame's definition, as it is in an estimate expressed
         # in its own estimated heading frame: noise there would be a signal no sensor gives, and
         # one that observation normalisation (std 0 after noise-free training) blows up.
-        self._noise_std = np.full(self.obs_dim, self.obs_noise)
+        self._noise_std = np.ones(self.obs_dim)
         if self.task.observation_frame == "heading":
             self._noise_std[self.observation_layout.start("attitude") + 3] = 0.0
+        self._noise_on = noise_high > 0
+        self._noise_level = np.full((B, 1), noise_high)  # the std of each env's episode
         self._all_rows = np.arange(B, dtype=np.int64)
 
     def _hover_power(self) -> float:
@@ -586,6 +604,9 @@ class EpisodeBatch:
         index = np.asarray(index, dtype=np.int64)
         states = self.task.sample_episode(index, self.sim.random.view(index))
         self.sim.reset_envs(index, states)
+        if self._noise_range:  # drawn after the episode's start, from the same streams
+            low, high = self._noise_range
+            self._noise_level[index, 0] = self.sim.random.view(index).uniform(low, high, index.size)
         if self.rotor_effectiveness is not None:
             self.sim.set_parameter(index, "rotor_effectiveness", self.rotor_effectiveness)
         self.prev_action[index] = 0.0
@@ -697,8 +718,8 @@ class EpisodeBatch:
             rows = np.asarray(index, dtype=np.int64)
             streams = sim.random.view(rows)
         noise = self._no_noise
-        if self.obs_noise > 0:
-            noise = self._noise_std * streams.standard_normal((rows.size, self.obs_dim))
+        if self._noise_on:
+            noise = self._noise_std * self._noise_level[rows] * streams.standard_normal((rows.size, self.obs_dim))
         out = np.empty((rows.size, self.obs_dim), dtype=np.float32)
         extra = task.extra_obs()
         integral = task.to_observation_frame(self.integral) if self.error_integral else self.integral

@@ -39,7 +39,9 @@ class EnvOptions:
         randomize: domain randomization (`multirotor_gym.envs.randomization.Randomization`,
             a fraction for every group, a dict per group, True for the default, None off).
         obs_noise: std of Gaussian noise on every observation entry, in [0, 1] (not on the heading
-            frame's attitude entry R_h[1, 0], which is 0 by the frame's definition).
+            frame's attitude entry R_h[1, 0], which is 0 by the frame's definition); or a pair
+            (low, high): each episode draws its std uniformly in [low, high] (ours: training
+            that sees every noise level up to the worst, the noise-free one included).
         observation_frame: "world" or "heading" (world vectors turned by the current yaw).
         reward_weights: overrides of the reward weights {term: weight}, each in [-1000, 1000].
         error_integral: None or 0 (off), or the time constant [s, <= 100] of a leaky integral of
@@ -65,7 +67,7 @@ class EnvOptions:
     physics_hz: float = 500.0
     episode_seconds: float | None = None
     randomize: Randomization | float | dict | bool | None = None
-    obs_noise: float = 0.0
+    obs_noise: float | tuple[float, float] = 0.0
     observation_frame: str = "world"
     reward_weights: dict[str, float] | None = None
     error_integral: float | None = None

@@ -179,7 +179,8 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
         out["wind"] = None
     seconds = task.default_episode_seconds if out["episode_seconds"] is None else out["episode_seconds"]
     out["episode_seconds"] = int(round(float(seconds) * float(out["control_hz"])))
-    out["obs_noise"] = float(out["obs_noise"])
+    noise = out["obs_noise"]
+    out["obs_noise"] = tuple(map(float, noise)) if isinstance(noise, (list, tuple)) else float(noise)
     if "error_integral" in out:
         out["error_integral"] = float(out["error_integral"]) if out["error_integral"] else None
     if "reward_weights" in out:
