@@ -323,6 +323,18 @@ def test_no_surviving_step_scores_below_a_crash(env_id):
     assert stats.min_surviving > stats.max_crash, stats.line()
 
 
+def test_forward_flight_steps_survived_never_score_below_zero():
+    """ForwardFlight's alive bonus outweighs every penalty of a step survived, so that
+    ending the episode (-crash, then nothing) never beats flying on, whatever the
+    discount: under random and adversarial actions no step survived scores below 0."""
+    stats = fuzz.Stats()
+    for k, vehicle in enumerate(("quad_x", "hex")):
+        stats.add(fuzz.fuzz_vector("multirotor_gym/ForwardFlight-v0", vehicle, 300, seed=k))
+    assert stats.crashes >= 10, stats.line()  # the adversaries did crash
+    assert stats.min_surviving >= 0.0, stats.line()
+    assert stats.max_crash < 0.0, stats.line()
+
+
 def test_forward_flight_airspeed_penalty_is_capped():
     """A 40 m/s air-velocity error costs what a 10 m/s one does (0.5 * 10), not 0.5 * 40."""
     env = gym.make("multirotor_gym/ForwardFlight-v0").unwrapped

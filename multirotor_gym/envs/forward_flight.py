@@ -15,7 +15,11 @@ the heading frame with ``observation_frame="heading"``), and the heading
 error as (sin, cos)(psi - psi_cmd) (2).
 Reward: the common terms (position = altitude error; velocity weight 0), plus
 ``airspeed`` 0.5 * min(|air-velocity error|, 10 m/s) and ``heading`` 0.5 * (1 - cos heading
-error). With the cap no step survived scores below -6.15 (the crash step scores -9 or less).
+error), with an alive bonus of 7.2 instead of 1 (ours): the penalties of a step survived
+sum to at most 7.15 (0.5 * 10 + the common terms' 2.15), so no step survived scores below
+0 and ending the episode never pays. With alive 1 a new command cost a flown transient
+-120 to -320 in discounted return (gamma 0.99, the cascaded baseline's flights) against
+-10 for a crash, and PPO learnt to crash 1.4 s after the first command change.
 Success: air-velocity error below 1 m/s, altitude error below 0.5 m and heading
 error below 10 deg.
 """
@@ -39,9 +43,12 @@ from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
 ALTITUDE = 10.0
 #: ForwardFlight holds its commanded heading within 10 deg (the hover tasks: 5 deg).
 HEADING_TOLERANCE = math.radians(10.0)
-#: The airspeed penalty's cap [m/s]: 0.5 * 10 with the common terms' worst (-2.15)
-#: and the alive bonus leaves every step survived at -6.15 or above, the crash step at -9 or below.
+#: The airspeed penalty's cap [m/s]: with it the penalties of a step survived are at most
+#: 0.5 * 10 + 2.15 (the common terms' worst), which `ALIVE_BONUS` outweighs.
 AIRSPEED_ERROR_CAP = 10.0
+#: ForwardFlight's alive bonus: above the worst penalty sum of a step survived (7.15), so
+#: every step survived scores >= 0 and a crash (-10) is never worth the rest of an episode.
+ALIVE_BONUS = 7.2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -90,7 +97,7 @@ class ForwardFlightTask(Task):
         Field("heading_command_error", 2, "-", "sin, cos of (psi - psi_cmd)"),
     )
     task_reward_terms = (Field("airspeed", 1, "penalty", "weight * min(|air-velocity error|, 10 m/s)"),)
-    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: the common term
+    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5, "alive": ALIVE_BONUS}  # heading: common
 
     options_class = ForwardFlightOptions
 
@@ -181,7 +188,7 @@ class ForwardFlightTask(Task):
         )
 
     def reward_terms(self):
-        # Capped like the common terms: the penalty of a step survived stays above the crash penalty.
+        # Capped like the common terms: the alive bonus outweighs the penalties of a step survived.
         return {"airspeed": np.minimum(np.linalg.norm(self.air_velocity_error(), axis=1), AIRSPEED_ERROR_CAP)}
 
     def success(self, error, rate):
