@@ -9,7 +9,8 @@ what `record()` gave at commit 5c06782 (before the declared-layout refactor;
 WindHover-v0's rows re-recorded when its wind ramp, wind_ramp_s = 1 s, became the default;
 the info key reward_heading_precision, 0 at its default weight, added with every other
 array unchanged to the bit; ForwardFlight-v0's reward and reward_alive re-recorded when its
-alive bonus became 7.2, every other array unchanged),
+alive bonus became 7.2, and its noise_random_wind observations when the noise left its
+structurally zero entries alone, every other array unchanged),
 written by ``python -m tests.rollouts``; `test_rollouts.py` checks that today's
 code gives the same to 1e-6 (another CPU's vectorised libm may differ in the last
 bit), and ``python -m tests.rollouts --check`` checks it bit for bit. Re-record

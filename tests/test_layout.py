@@ -185,6 +185,22 @@ def test_documentation_tables_list_every_declared_field(kind):
         markdown("rewards")
 
 
+def test_observation_noise_spares_forward_flight_s_altitude_only_position_error():
+    # ForwardFlight's position error (and its integral) hold the altitude alone: north and
+    # east are 0 by the task's definition, and stay 0 under noise; the altitude entry is noisy.
+    kwargs = {"observation_frame": "heading", "error_integral": 2.0}
+    noisy = gym.make("multirotor_gym/ForwardFlight-v0", obs_noise=0.05, **kwargs)
+    layout = noisy.unwrapped.batch.observation_layout
+    obs = [noisy.reset(seed=2)[0]]
+    for _ in range(20):
+        obs.append(noisy.step(np.zeros(noisy.action_space.shape, dtype=np.float32))[0])
+    obs = np.array(obs)
+    for block in ("position_error", "error_integral"):
+        entries = obs[:, layout.slice(block)]
+        assert np.all(entries[:, :2] == 0.0), block
+    assert obs[:, layout.slice("position_error")][:, 2].std() > 0.02  # the altitude error carries the noise
+
+
 def test_observation_noise_range_draws_one_std_per_episode():
     # obs_noise=(low, high): each episode's noise has one std, drawn in [low, high]; the
     # dynamics are untouched (the same actions fly the same states), so noisy minus clean

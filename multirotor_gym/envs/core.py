@@ -366,6 +366,10 @@ class Task:
     #: of its final window of this many seconds (0: at the final step).
     success_window = 2.0
     reward_weights: dict[str, float] = {}
+    #: Observation entries (block, index in the block) that are 0 by the task's definition
+    #: and that ``obs_noise`` spares (no sensor reports noise on them, and observation
+    #: normalisation after noise-free training, std 0 there, would blow the noise up).
+    structural_zeros: tuple[tuple[str, int], ...] = ()
     #: The env's keyword arguments: the common `EnvOptions` plus the task's own fields.
     options_class: type[EnvOptions] = EnvOptions
 
@@ -586,8 +590,12 @@ class EpisodeBatch:
         # in its own estimated heading frame: noise there would be a signal no sensor gives, and
         # one that observation normalisation (std 0 after noise-free training) blows up.
         self._noise_std = np.ones(self.obs_dim)
+        zeros = list(self.task.structural_zeros)
         if self.task.observation_frame == "heading":
-            self._noise_std[self.observation_layout.start("attitude") + 3] = 0.0
+            zeros.append(("attitude", 3))
+        for block, i in zeros:
+            if block in self.observation_layout.names:
+                self._noise_std[self.observation_layout.start(block) + i] = 0.0
         self._noise_on = noise_high > 0
         self._noise_level = np.full((B, 1), noise_high)  # the std of each env's episode
         self._all_rows = np.arange(B, dtype=np.int64)

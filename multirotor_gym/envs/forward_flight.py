@@ -98,6 +98,8 @@ class ForwardFlightTask(Task):
     )
     task_reward_terms = (Field("airspeed", 1, "penalty", "weight * min(|air-velocity error|, 10 m/s)"),)
     reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5, "alive": ALIVE_BONUS}  # heading: common
+    # North and east of the position error (altitude only) and of its integral.
+    structural_zeros = (("position_error", 0), ("position_error", 1), ("error_integral", 0), ("error_integral", 1))
 
     options_class = ForwardFlightOptions
 

@@ -39,7 +39,8 @@ class EnvOptions:
         randomize: domain randomization (`multirotor_gym.envs.randomization.Randomization`,
             a fraction for every group, a dict per group, True for the default, None off).
         obs_noise: std of Gaussian noise on every observation entry, in [0, 1] (not on the heading
-            frame's attitude entry R_h[1, 0], which is 0 by the frame's definition); or a pair
+            frame's attitude entry R_h[1, 0], which is 0 by the frame's definition, nor on a task's
+            `structural_zeros`: ForwardFlight's north and east position error); or a pair
             (low, high): each episode draws its std uniformly in [low, high] (ours: training
             that sees every noise level up to the worst, the noise-free one included).
         observation_frame: "world" or "heading" (world vectors turned by the current yaw).
