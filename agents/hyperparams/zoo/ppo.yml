@@ -5,7 +5,7 @@
 
 # multirotor_gym/Hover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Hover-v0:
-  n_timesteps: 13000000
+  n_timesteps: 20000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
@@ -17,10 +17,16 @@ multirotor_gym/Hover-v0:
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.5)
   env_kwargs:
     observation_frame: heading
-    error_integral: 2.0
+    error_integral: 10.0
     error_integral_radius: 0.5
+    action: rotor_speed
+    randomize: 0.2
+    obs_noise:
+    - 0.0
+    - 0.01
+    wind: light
     reward_weights:
-      heading_precision: 0.3
+      heading_precision: 1.0
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
@@ -28,10 +34,16 @@ multirotor_gym/Hover-v0:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
-        error_integral: 2.0
+        error_integral: 10.0
         error_integral_radius: 0.5
+        action: rotor_speed
+        randomize: 0.2
+        obs_noise:
+        - 0.0
+        - 0.01
+        wind: light
         reward_weights:
-          heading_precision: 0.3
+          heading_precision: 1.0
 
 # multirotor_gym/WindHover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/WindHover-v0:
