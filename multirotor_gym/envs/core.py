@@ -305,6 +305,8 @@ _OBSERVATION_SLOTS = (
 MAX_EPISODE_SECONDS = 3600.0  # s
 MAX_ERROR_INTEGRAL_RADIUS = 100.0  # m
 MAX_OBS_NOISE = 1.0  # std, in the observation's units (m, m/s, rad/s, ...)
+MAX_ERROR_INTEGRAL = 100.0  # s
+MAX_REWARD_WEIGHT = 1000.0
 
 
 def check_obs_noise(value) -> float | tuple[float, float]:
@@ -319,10 +321,6 @@ def check_obs_noise(value) -> float | tuple[float, float]:
             raise ValueError(f"obs_noise range must have low <= high, got {value!r}")
         return (low, high)
     return check_number("obs_noise", value, 0.0, MAX_OBS_NOISE, unit)
-
-
-MAX_ERROR_INTEGRAL = 100.0  # s
-MAX_REWARD_WEIGHT = 1000.0
 
 
 def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "action") -> np.ndarray:
