@@ -536,7 +536,6 @@ class EpisodeBatch:
         self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
         self.obs_noise = obs_noise  # a std, or (low, high): a std drawn per episode
         self._noise_range = obs_noise if isinstance(obs_noise, tuple) else None
-        noise_high = obs_noise[1] if self._noise_range else obs_noise
         self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         self.error_integral_radius = radius
         self.weights = weights
@@ -587,15 +586,17 @@ class EpisodeBatch:
         # sideways component) is 0 by the frame's definition, as it is in an estimate expressed
         # in its own estimated heading frame: noise there would be a signal no sensor gives, and
         # one that observation normalisation (std 0 after noise-free training) blows up.
-        self._noise_std = np.ones(self.obs_dim)
+        self._noise_mask = np.ones(self.obs_dim)  # 0 on the entries noise spares
         zeros = list(self.task.structural_zeros)
         if self.task.observation_frame == "heading":
             zeros.append(("attitude", 3))
         for block, i in zeros:
             if block in self.observation_layout.names:
-                self._noise_std[self.observation_layout.start(block) + i] = 0.0
-        self._noise_on = noise_high > 0
-        self._noise_level = np.full((B, 1), noise_high)  # the std of each env's episode
+                self._noise_mask[self.observation_layout.start(block) + i] = 0.0
+        high = self._noise_range[1] if self._noise_range else obs_noise
+        self._noise_on = high > 0
+        # The noise std of each env's episode on each entry (B, D), set at build and per reset.
+        self._noise_std = np.outer(np.full(B, high), self._noise_mask)
         self._all_rows = np.arange(B, dtype=np.int64)
 
     def _hover_power(self) -> float:
@@ -612,7 +613,8 @@ class EpisodeBatch:
         self.sim.reset_envs(index, states)
         if self._noise_range:  # drawn after the episode's start, from the same streams
             low, high = self._noise_range
-            self._noise_level[index, 0] = self.sim.random.view(index).uniform(low, high, index.size)
+            level = self.sim.random.view(index).uniform(low, high, index.size)
+            self._noise_std[index] = level[:, None] * self._noise_mask
         if self.rotor_effectiveness is not None:
             self.sim.set_parameter(index, "rotor_effectiveness", self.rotor_effectiveness)
         self.prev_action[index] = 0.0
@@ -725,7 +727,8 @@ class EpisodeBatch:
             streams = sim.random.view(rows)
         noise = self._no_noise
         if self._noise_on:
-            noise = self._noise_std * self._noise_level[rows] * streams.standard_normal((rows.size, self.obs_dim))
+            std = self._noise_std if index is None else self._noise_std[rows]
+            noise = std * streams.standard_normal((rows.size, self.obs_dim))
         out = np.empty((rows.size, self.obs_dim), dtype=np.float32)
         extra = task.extra_obs()
         integral = task.to_observation_frame(self.integral) if self.error_integral else self.integral
