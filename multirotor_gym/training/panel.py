@@ -168,6 +168,7 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     default wind applied, defaults filled in, the vehicle as a `VehicleSpec`,
     randomize as a `Randomization`, the episode length in control steps."""
     from multirotor_gym import get_vehicle
+    from multirotor_gym.envs.core import check_obs_noise
     from multirotor_gym.envs.randomization import Randomization
 
     task = task_class(env_id)
@@ -179,8 +180,7 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
         out["wind"] = None
     seconds = task.default_episode_seconds if out["episode_seconds"] is None else out["episode_seconds"]
     out["episode_seconds"] = int(round(float(seconds) * float(out["control_hz"])))
-    noise = out["obs_noise"]
-    out["obs_noise"] = tuple(map(float, noise)) if isinstance(noise, (list, tuple)) else float(noise)
+    out["obs_noise"] = check_obs_noise(out["obs_noise"])
     if "error_integral" in out:
         out["error_integral"] = float(out["error_integral"]) if out["error_integral"] else None
     if "reward_weights" in out:
