@@ -312,7 +312,10 @@ def test_ctbr_gains_are_validated(kwargs, message):
 def test_no_surviving_step_scores_below_a_crash(env_id):
     """Random and adversarial actions (bang-bang, alternating rotors, +-1 saturations,
     +-1e6) in severe wind with randomization and noise, two airframes: no step that does
-    not terminate scores below -crash weight, and each scores above every crash step."""
+    not terminate scores below -crash weight, and each scores above every crash step.
+    ForwardFlight's alive bonus outweighs every penalty of a step survived, so that
+    ending the episode (-crash, then nothing) never beats flying on, whatever the
+    discount: there no step survived scores below 0."""
     stats = fuzz.Stats()
     for k, vehicle in enumerate(("quad_x", "hex")):
         stats.add(fuzz.fuzz_vector(env_id, vehicle, 300, seed=k))
@@ -321,18 +324,9 @@ def test_no_surviving_step_scores_below_a_crash(env_id):
     assert stats.below_crash == 0, stats.line()
     assert stats.min_surviving > -stats.crash_weight, stats.line()
     assert stats.min_surviving > stats.max_crash, stats.line()
-
-
-def test_forward_flight_steps_survived_never_score_below_zero():
-    """ForwardFlight's alive bonus outweighs every penalty of a step survived, so that
-    ending the episode (-crash, then nothing) never beats flying on, whatever the
-    discount: under random and adversarial actions no step survived scores below 0."""
-    stats = fuzz.Stats()
-    for k, vehicle in enumerate(("quad_x", "hex")):
-        stats.add(fuzz.fuzz_vector("multirotor_gym/ForwardFlight-v0", vehicle, 300, seed=k))
-    assert stats.crashes >= 10, stats.line()  # the adversaries did crash
-    assert stats.min_surviving >= 0.0, stats.line()
-    assert stats.max_crash < 0.0, stats.line()
+    if env_id == "multirotor_gym/ForwardFlight-v0":
+        assert stats.min_surviving >= 0.0, stats.line()
+        assert stats.max_crash < 0.0, stats.line()
 
 
 def test_forward_flight_airspeed_penalty_is_capped():
