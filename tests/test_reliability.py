@@ -329,6 +329,21 @@ def test_no_surviving_step_scores_below_a_crash(env_id):
         assert stats.max_crash < 0.0, stats.line()
 
 
+def test_forward_flight_alive_bonus_follows_the_weights():
+    """The alive bonus is derived from the weights: at the defaults 7.2, above the hand sum
+    of the capped penalties (0.5 x 10 airspeed + 0.1 x 2 attitude + 0.5 x 2 heading + 0.1 x 5
+    rate + 0.1 x 4 smoothness + 0.01 x 5 energy = 7.15); with heavier penalties it grows so
+    that fuzzed steps survived still score >= 0; an "alive" the user sets is kept."""
+    weights = gym.make("multirotor_gym/ForwardFlight-v0").unwrapped.batch.weights
+    assert weights["alive"] == pytest.approx(7.2) and weights["alive"] > 7.15
+    heavy = {"airspeed": 2.0, "rate": 0.5, "smoothness": 1.0}
+    stats = fuzz.fuzz_vector("multirotor_gym/ForwardFlight-v0", "quad_x", 200, seed=3, reward_weights=heavy)
+    assert not stats.exceptions, stats.exceptions
+    assert stats.crashes >= 5 and stats.min_surviving >= 0.0, stats.line()
+    kept = gym.make("multirotor_gym/ForwardFlight-v0", reward_weights={**heavy, "alive": 1.0}).unwrapped.batch
+    assert kept.weights["alive"] == 1.0
+
+
 def test_forward_flight_airspeed_penalty_is_capped():
     """A 40 m/s air-velocity error costs what a 10 m/s one does (0.5 * 10), not 0.5 * 40."""
     env = gym.make("multirotor_gym/ForwardFlight-v0").unwrapped

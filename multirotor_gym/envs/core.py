@@ -93,6 +93,20 @@ RATE_PRECISION_SCALE = 0.1  # rad/s
 HEADING_PRECISION_SCALE = 0.1  # rad
 #: Success rules that command a heading hold it within this [rad] (5 deg).
 HEADING_TOLERANCE = math.radians(5.0)
+#: The most each capped penalty of `_common_terms` costs on a step, before its weight: speed
+#: error 5 m/s, 1 - R33 and 1 - cos(yaw error) at most 2, |rates| 5 rad/s, the squared action
+#: change per rotor at most 4 (actions in [-1, 1]), power 5 x hover.
+PENALTY_CAPS = {"velocity": 5.0, "attitude": 2.0, "heading": 2.0, "rate": 5.0, "smoothness": 4.0, "energy": 5.0}
+#: The bonus terms, each at most 1 before its weight.
+BONUS_TERMS = ("position", "precision", "rate_precision", "heading_precision", "success")
+
+
+def worst_step_penalty(weights: Mapping[str, float], task_caps: Mapping[str, float]) -> float:
+    """The most the shaping terms can take from a step that does not end the episode: each
+    penalty (`PENALTY_CAPS` and the task's ``task_caps``) at its cap times a positive weight,
+    and each bonus with a negative weight at -weight (ours)."""
+    caps = {**PENALTY_CAPS, **task_caps}
+    return sum(max(weights[k], 0.0) * cap for k, cap in caps.items()) + sum(max(-weights[k], 0.0) for k in BONUS_TERMS)
 
 
 @nb.njit(cache=True, nogil=True, error_model="numpy")
@@ -345,6 +359,25 @@ def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "ac
     return np.minimum(np.maximum(arr, -1.0), 1.0)
 
 
+def task_weights(task_class: type[Task], reward_weights: Mapping[str, float] | None = None) -> dict[str, float]:
+    """The reward weights of a task: `DEFAULT_REWARD_WEIGHTS`, the task's own, then the
+    user's ``reward_weights`` (each checked: a known name, a number in [-1000, 1000]); a task
+    with `Task.alive_outweighs_penalties` derives its alive bonus from the result."""
+    weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
+    if reward_weights is not None and not isinstance(reward_weights, Mapping):
+        raise ValueError(
+            f"reward_weights must be a dict {{name: weight}} with names in {sorted(weights)}, "
+            f"got {type(reward_weights).__name__} {reward_weights!r}"
+        )
+    for key, value in (reward_weights or {}).items():
+        if key not in weights:
+            raise ValueError(f"unknown reward weight {key!r}; valid: {sorted(weights)}")
+        weights[key] = check_number(f"reward weight {key!r}", value, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
+    if task_class.alive_outweighs_penalties and "alive" not in (reward_weights or {}):
+        weights["alive"] = math.floor(10.0 * worst_step_penalty(weights, task_class.penalty_caps) + 1.0) / 10.0
+    return weights
+
+
 class Task:
     """Base class of a batched task. Subclasses declare their `observation_blocks`
     (and `task_reward_terms`) and implement `sample_episode` and (optionally)
@@ -364,6 +397,12 @@ class Task:
     #: of its final window of this many seconds (0: at the final step).
     success_window = 2.0
     reward_weights: dict[str, float] = {}
+    #: True: unless the user sets "alive", the alive bonus is `worst_step_penalty` rounded up
+    #: to the next 0.1, so that no step survived scores below 0 and ending the episode never
+    #: pays, whatever the weights (ForwardFlight, whose commands change mid-episode).
+    alive_outweighs_penalties = False
+    #: The cap of each of the task's own penalties (`reward_terms`), for `worst_step_penalty`.
+    penalty_caps: dict[str, float] = {}
     #: Observation entries (block, index in the block) that are 0 by the task's definition
     #: and that ``obs_noise`` spares (no sensor reports noise on them, and observation
     #: normalisation after noise-free training, std 0 there, would blow the noise up).
@@ -507,16 +546,7 @@ class EpisodeBatch:
         radius = o.error_integral_radius
         if radius is not None:
             radius = check_number("error_integral_radius", radius, 0.0, MAX_ERROR_INTEGRAL_RADIUS, "m", low_open=True)
-        weights = {**DEFAULT_REWARD_WEIGHTS, **task_class.reward_weights}
-        if reward_weights is not None and not isinstance(reward_weights, Mapping):
-            raise ValueError(
-                f"reward_weights must be a dict {{name: weight}} with names in {sorted(weights)}, "
-                f"got {type(reward_weights).__name__} {reward_weights!r}"
-            )
-        for key, value in (reward_weights or {}).items():
-            if key not in weights:
-                raise ValueError(f"unknown reward weight {key!r}; valid: {sorted(weights)}")
-            weights[key] = check_number(f"reward weight {key!r}", value, -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT)
+        weights = task_weights(task_class, reward_weights)
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
         ramp = task_class.wind_ramp_of(o)

@@ -17,7 +17,9 @@ Reward: the common terms (position = altitude error; velocity weight 0), plus
 ``airspeed`` 0.5 * min(|air-velocity error|, 10 m/s) and ``heading`` 0.5 * (1 - cos heading
 error), with an alive bonus of 7.2 instead of 1 (ours): the penalties of a step survived
 sum to at most 7.15 (0.5 * 10 + the common terms' 2.15), so no step survived scores below
-0 and ending the episode never pays. With alive 1 a new command cost a flown transient
+0 and ending the episode never pays. The bonus is derived from the weights
+(`Task.alive_outweighs_penalties`), so it follows a user's ``reward_weights`` unless they
+set "alive" themselves. With alive 1 a new command cost a flown transient
 -120 to -320 in discounted return (gamma 0.99, the cascaded baseline's flights) against
 -10 for a crash, and PPO learnt to crash 1.4 s after the first command change.
 Success: air-velocity error below 1 m/s, altitude error below 0.5 m and heading
@@ -43,12 +45,10 @@ from multirotor_gym.physics.trim import MAX_TRIM_AIRSPEED, trim
 ALTITUDE = 10.0
 #: ForwardFlight holds its commanded heading within 10 deg (the hover tasks: 5 deg).
 HEADING_TOLERANCE = math.radians(10.0)
-#: The airspeed penalty's cap [m/s]: with it the penalties of a step survived are at most
-#: 0.5 * 10 + 2.15 (the common terms' worst), which `ALIVE_BONUS` outweighs.
+#: The airspeed penalty's cap [m/s]: with it the penalties of a step survived are bounded
+#: (at the default weights 0.5 * 10 + 2.15, the common terms' worst), and the alive bonus
+#: outweighs them (`Task.alive_outweighs_penalties`).
 AIRSPEED_ERROR_CAP = 10.0
-#: ForwardFlight's alive bonus: above the worst penalty sum of a step survived (7.15), so
-#: every step survived scores >= 0 and a crash (-10) is never worth the rest of an episode.
-ALIVE_BONUS = 7.2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -97,7 +97,9 @@ class ForwardFlightTask(Task):
         Field("heading_command_error", 2, "-", "sin, cos of (psi - psi_cmd)"),
     )
     task_reward_terms = (Field("airspeed", 1, "penalty", "weight * min(|air-velocity error|, 10 m/s)"),)
-    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5, "alive": ALIVE_BONUS}  # heading: common
+    reward_weights = {"velocity": 0.0, "airspeed": 0.5, "heading": 0.5}  # heading: common
+    alive_outweighs_penalties = True  # 7.2 at these weights
+    penalty_caps = {"airspeed": AIRSPEED_ERROR_CAP}
     # North and east of the position error (altitude only) and of its integral.
     structural_zeros = (("position_error", 0), ("position_error", 1), ("error_integral", 0), ("error_integral", 1))
 

@@ -115,7 +115,9 @@ def markdown(kind: str, env_id: str | None = None) -> str:
         rows = Layout([*OBSERVATION_HEAD, *blocks, ERROR_INTEGRAL, HEADING_ERROR])
         return rows.markdown(("field", "size", "unit", "meaning"))
     if kind == "reward":
-        weights = {**DEFAULT_REWARD_WEIGHTS, **(task.reward_weights if task is not None else {})}
+        from multirotor_gym.envs.core import task_weights  # core imports this module
+
+        weights = task_weights(task) if task is not None else DEFAULT_REWARD_WEIGHTS
         terms = list(REWARD_TERMS) + (list(task.task_reward_terms) if task is not None else [])
         lines = ["| term | kind | weight | meaning |", "|---|---|---|---|"]
         lines += [
