@@ -564,7 +564,6 @@ class EpisodeBatch:
             self.sim.set_parameter(np.arange(num_envs), "rotor_effectiveness", self.rotor_effectiveness)
         self.max_steps = max(1, int(round(seconds * control_hz)))
         self.task = task_class(self.sim, o, self.max_steps * self.sim.control_dt)
-        self.obs_noise = obs_noise  # a std, or (low, high): a std drawn per episode
         self._noise_range = obs_noise if isinstance(obs_noise, tuple) else None
         self.error_integral = float(error_integral) if error_integral else None  # 0 is off: TOML has no null
         self.error_integral_radius = radius
