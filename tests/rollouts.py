@@ -11,10 +11,12 @@ the info key reward_heading_precision, 0 at its default weight, added with every
 array unchanged to the bit; ForwardFlight-v0's reward and reward_alive re-recorded when its
 alive bonus became 7.2, and its noise_random_wind observations when the noise left its
 structurally zero entries alone, every other array unchanged),
-written by ``python -m tests.rollouts``; `test_rollouts.py` checks that today's
+written by ``python -m tests.rollouts --record``; `test_rollouts.py` checks that today's
 code gives the same to 1e-6 (another CPU's vectorised libm may differ in the last
-bit), and ``python -m tests.rollouts --check`` checks it bit for bit. Re-record
-only for a change that is meant to alter numbers, and say so in the commit.
+bit: 2.7e-13 seen), and ``python -m tests.rollouts --check`` checks it bit for bit. On
+another CPU, check a refactor bit for bit against a recording of the code before it
+(``--record --file before.npz``, then ``--check --file before.npz``). Re-record the
+reference only for a change that is meant to alter numbers, and say so in the commit.
 """
 
 from __future__ import annotations
@@ -84,10 +86,10 @@ def record() -> dict[str, np.ndarray]:
     return arrays
 
 
-def compare(arrays: dict[str, np.ndarray], tolerance: float) -> list[str]:
-    """What differs between ``arrays`` and the recorded rollouts (empty: the same).
-    ``tolerance`` 0 asks for the same bits."""
-    with np.load(DATA) as data:
+def compare(arrays: dict[str, np.ndarray], tolerance: float, path: Path = DATA) -> list[str]:
+    """What differs between ``arrays`` and the rollouts recorded in ``path`` (empty: the
+    same). ``tolerance`` 0 asks for the same bits."""
+    with np.load(path) as data:
         recorded = dict(data)
     problems = []
     if set(arrays) != set(recorded):
@@ -105,13 +107,32 @@ def compare(arrays: dict[str, np.ndarray], tolerance: float) -> list[str]:
     return problems
 
 
-if __name__ == "__main__":
-    import sys
+def main(argv: list[str] | None = None) -> int:
+    """``--check`` compares today's rollouts with a recording, ``--record`` writes one;
+    anything else is a usage error, so that a mistyped flag never overwrites the reference."""
+    import argparse
 
-    if "--check" in sys.argv:  # bit for bit, on the machine that recorded them
-        problems = compare(record(), tolerance=0.0)
-        print("\n".join(problems) or "identical to the bit")
-        sys.exit(1 if problems else 0)
-    DATA.parent.mkdir(exist_ok=True)
-    np.savez_compressed(DATA, **record())
-    print(f"wrote {DATA}")
+    parser = argparse.ArgumentParser(prog="python -m tests.rollouts", description=__doc__.split("\n\n")[0])
+    mode = parser.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--check", action="store_true", help="compare today's rollouts with FILE, bit for bit")
+    mode.add_argument("--record", action="store_true", help="write today's rollouts to FILE")
+    parser.add_argument(
+        "--file",
+        type=Path,
+        default=DATA,
+        help="the recording (default: the reference, tests/data/rollouts.npz). Bit-level checks hold only on "
+        "the CPU that recorded: to check a refactor elsewhere, --record --file before.npz first",
+    )
+    args = parser.parse_args(argv)
+    if args.check:
+        problems = compare(record(), tolerance=0.0, path=args.file)
+        print("\n".join(problems) or f"identical to the bit ({args.file})")
+        return 1 if problems else 0
+    args.file.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(args.file, **record())
+    print(f"wrote {args.file}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
