@@ -15,18 +15,12 @@ import re
 import sys
 from pathlib import Path
 
-
-class _UserError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        raise _UserError(message)
+from multirotor_gym.cli_common import Parser, UsageError
+from multirotor_gym.training.config import ConfigError
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(
+    p = Parser(
         prog="multirotor-gym benchmark",
         description="Controller benchmark: a versioned scenario suite, metrics, JSON results and a report.",
     )
@@ -68,7 +62,7 @@ def _main(argv: list[str]) -> int:
     if args.compare:
         a, b = (load_results(p) for p in args.compare)
         if a["suite"] != b["suite"]:
-            raise _UserError(f"{args.compare[0]} is suite {a['suite']!r}, {args.compare[1]} is {b['suite']!r}")
+            raise ConfigError(f"{args.compare[0]} is suite {a['suite']!r}, {args.compare[1]} is {b['suite']!r}")
         table = R.compare_table(a, b)
         print(table)
         path = R.write_report([a, b], out, plots=not args.no_plots)
@@ -83,15 +77,15 @@ def _main(argv: list[str]) -> int:
     get_suite(args.suite)
     select(args.suite, args.scenarios)  # unknown names: an error before anything runs
     if args.repeats < 1:
-        raise _UserError(f"--repeats must be >= 1, got {args.repeats}")
+        raise ConfigError(f"--repeats must be >= 1, got {args.repeats}")
     if args.seed < 0:
-        raise _UserError(f"--seed must be >= 0, got {args.seed}")
+        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
     from multirotor_gym import list_vehicles
     from multirotor_gym.benchmark.protocol import make_controller
 
     for v in args.vehicle:
         if v not in list_vehicles() and not Path(v).is_file():
-            raise _UserError(f"unknown vehicle {v!r}; presets: {list_vehicles()} (or a TOML file)")
+            raise ConfigError(f"unknown vehicle {v!r}; presets: {list_vehicles()} (or a TOML file)")
     controllers = [make_controller(c) for c in args.controller]
     results = []
     for controller in controllers:
@@ -125,7 +119,7 @@ def cli_main(argv: list[str] | None = None) -> int:
         return _main(argv)
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    except (_UserError, ValueError, FileNotFoundError) as exc:
+    except (UsageError, ConfigError, ValueError, FileNotFoundError) as exc:
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"multirotor-gym benchmark: error: {msg}", file=sys.stderr)
         return 2

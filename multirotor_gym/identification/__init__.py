@@ -14,14 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-
-class _UsageError(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line and exit 2 (cli_main), not argparse's usage + message
-        raise _UsageError(message)
+from multirotor_gym.cli_common import Parser, UsageError
 
 
 def _fit_arguments(p: argparse.ArgumentParser) -> None:
@@ -39,12 +32,12 @@ def _fit_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = _Parser(
+    ap = Parser(
         prog="multirotor-gym identify",
         description="System identification (paper Sec. IV-V)",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    sub = ap.add_subparsers(dest="source", required=True, parser_class=_Parser)
+    sub = ap.add_subparsers(dest="source", required=True, parser_class=Parser)
     t = sub.add_parser("truth", help="the paper's workflow on the blade-element truth of the 14-inch quad")
     t.add_argument("--out", default="runs/identification", help="report folder (default: %(default)s)")
     t.add_argument("--block-size", type=int, default=300)
@@ -154,8 +147,8 @@ def cli_main(argv: list[str]) -> int:
     line on stderr for a user error)."""
     try:
         args = _parser().parse_args(argv)
-    except _UsageError as exc:
-        print(f"multirotor-gym identify: error: {exc} (see multirotor-gym identify --help)", file=sys.stderr)
+    except UsageError as exc:  # the (sub)command's name, and "(see ... --help)"
+        print(f"{exc.prog}: error: {exc}", file=sys.stderr)
         return 2
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
