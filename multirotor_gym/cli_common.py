@@ -1,5 +1,6 @@
 """Building blocks shared by the command lines of `multirotor_gym.cli` (``train``,
-``evaluate``) and `multirotor_gym.distributed.cli` (``train --backend rllib``, ``tune``).
+``evaluate``) and `multirotor_gym.distributed.cli` (``train --backend rllib``, ``tune``);
+``benchmark`` and ``identify`` use its `Parser`.
 
 * `Parser` and `Formatter`: argparse whose errors are one line (`UsageError`) and whose
   help shows the defaults;
