@@ -81,8 +81,16 @@ def test_same_seed_same_trajectory_different_seed_differs(env_id):
 @pytest.mark.parametrize("obs_noise", [0.01, (0.0, 0.02)])
 @pytest.mark.parametrize("env_id", IDS)
 def test_single_and_vector_envs_agree(env_id, obs_noise):
+    _assert_single_and_vector_agree(env_id, randomize=True, obs_noise=obs_noise, episode_seconds=0.5)
+
+
+def test_single_and_vector_envs_agree_under_a_wind_scale_range():
+    """The per-episode wind factor is drawn from each env's own stream, at reset and autoreset."""
+    _assert_single_and_vector_agree("multirotor_gym/WindHover-v0", wind_scale=(0.0, 1.5), episode_seconds=0.5)
+
+
+def _assert_single_and_vector_agree(env_id, **kwargs):
     n = 3
-    kwargs = dict(randomize=True, obs_noise=obs_noise, episode_seconds=0.5)
     venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     vobs, _ = venv.reset(seed=10)

@@ -34,6 +34,7 @@ from multirotor_gym.wind import (
     WindModel,
     WindNotResetError,
     WindRamp,
+    WindScale,
     WindSum,
     dryden_intensities,
     dryden_scale_lengths,
@@ -288,6 +289,7 @@ def _models():
         "severe": lambda: make_wind("severe"),
         "heading": lambda: RandomHeading(DrydenTurbulence("light", mean_wind=(5.0, 0.0, 0.0))),
         "ramp": lambda: WindRamp(make_wind("moderate"), 0.3),
+        "scale": lambda: WindScale(make_wind("moderate"), 0.5, 1.5),
     }
 
 
@@ -681,3 +683,50 @@ def test_wind_hover_ramps_its_wind_in_over_wind_ramp_s():
     # to 1e-3 (the exact law is tested on a fixed path above).
     np.testing.assert_allclose(ramped[:5], full[:5] * s[:5, None], rtol=1e-3, atol=1e-9)
     assert np.linalg.norm(ramped[100:], axis=1).min() > 1.0  # full strength after the ramp
+
+
+def test_scale_is_the_inner_wind_times_one_factor_per_env_drawn_in_its_range():
+    scaled = _run(WindScale(make_wind("severe"), 0.5, 1.5), 3, n=40)
+    inner = _run(make_wind("severe"), 3, n=40)  # drawn first from the same seed: the same realisation
+    ratio = scaled[..., 0] / inner[..., 0]
+    k = ratio[0]
+    np.testing.assert_allclose(ratio, np.broadcast_to(k, ratio.shape), rtol=1e-12)  # constant in time
+    np.testing.assert_allclose(scaled, inner * k[None, :, None], rtol=1e-12, atol=0.0)  # every axis alike
+    assert np.all((k >= 0.5) & (k <= 1.5)) and k.std() > 0.1  # in range, and not one factor for all
+    np.testing.assert_allclose(_run(WindScale(make_wind("severe"), 2.0, 2.0), 3), 2.0 * _run(make_wind("severe"), 3))
+
+
+def test_scale_redraws_the_factor_only_for_the_envs_that_reset():
+    model, idx = WindScale(ConstantWind((5.0, 0.0, 0.0)), 0.0, 1.0), np.array([1, 4])
+    model.reset(16, np.random.default_rng(0))
+    before = model.factor.copy()
+    model.reset_envs(idx, np.random.default_rng(1))
+    others = np.setdiff1d(np.arange(16), idx)
+    np.testing.assert_array_equal(model.factor[others], before[others])
+    assert not np.any(model.factor[idx] == before[idx])
+
+
+def test_scale_checks_its_arguments():
+    with pytest.raises(ValueError, match="low <= high"):
+        WindScale(NoWind(), 1.5, 0.5)
+    with pytest.raises(ValueError, match=r"wind scale high must be finite and in \[0, 3\]"):
+        WindScale(NoWind(), 0.0, 4.0)
+    with pytest.raises(TypeError, match="model must be a WindModel"):
+        WindScale("moderate", 0.0, 1.0)
+
+
+def test_wind_scale_option_scales_the_env_wind_and_needs_a_wind():
+    import gymnasium as gym
+
+    import multirotor_gym  # noqa: F401
+
+    env = gym.make("multirotor_gym/WindHover-v0", wind_scale=0.0, wind_ramp_s=0.0)
+    env.reset(seed=5)
+    for _ in range(20):
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+        assert np.all(env.unwrapped.batch.sim.wind_world == 0.0)
+    env.close()
+    with pytest.raises(ValueError, match=r"wind_scale 0\.5 needs a wind"):
+        gym.make("multirotor_gym/Hover-v0", wind_scale=0.5)
+    with pytest.raises(ValueError, match=r"wind_scale must be a number in \[0, 3\]"):
+        gym.make("multirotor_gym/Hover-v0", wind="light", wind_scale=[0.0, 5.0])

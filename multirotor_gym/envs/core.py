@@ -53,6 +53,7 @@ from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
 from multirotor_gym.layout import Field, Layout
 from multirotor_gym.physics.state import N_BODY, quat_multiply
+from multirotor_gym.wind.scale import MAX_WIND_SCALE
 
 MAX_RATE = 50.0  # rad/s: beyond this the episode is called diverged
 MAX_SPEED = 60.0  # m/s
@@ -323,18 +324,23 @@ MAX_ERROR_INTEGRAL = 100.0  # s
 MAX_REWARD_WEIGHT = 1000.0
 
 
+def check_level(name: str, value, high: float, unit: str) -> float | tuple[float, float]:
+    """``value`` as a number in [0, ``high``], or as a (low, high) pair of them with
+    low <= high (a level drawn uniformly per episode); else ValueError naming ``name``."""
+    if isinstance(value, (list, tuple)):
+        if len(value) != 2:
+            raise ValueError(f"{name} as a range must be a pair (low, high), got {value!r}")
+        lo, hi = (check_number(name, v, 0.0, high, unit) for v in value)
+        if lo > hi:
+            raise ValueError(f"{name} range must have low <= high, got {value!r}")
+        return (lo, hi)
+    return check_number(name, value, 0.0, high, unit)
+
+
 def check_obs_noise(value) -> float | tuple[float, float]:
     """``obs_noise`` as a std in [0, MAX_OBS_NOISE], or as a (low, high) pair of them
     with low <= high (a std drawn uniformly per episode); else ValueError naming it."""
-    unit = "(std of the Gaussian noise on every observation entry)"
-    if isinstance(value, (list, tuple)):
-        if len(value) != 2:
-            raise ValueError(f"obs_noise as a range must be a pair (low, high) of stds, got {value!r}")
-        low, high = (check_number("obs_noise", v, 0.0, MAX_OBS_NOISE, unit) for v in value)
-        if low > high:
-            raise ValueError(f"obs_noise range must have low <= high, got {value!r}")
-        return (low, high)
-    return check_number("obs_noise", value, 0.0, MAX_OBS_NOISE, unit)
+    return check_level("obs_noise", value, MAX_OBS_NOISE, "(std of the Gaussian noise on every observation entry)")
 
 
 def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "action") -> np.ndarray:
@@ -515,7 +521,7 @@ class EpisodeBatch:
         self._build(task_class, num_envs, options)
 
     def _build(self, task_class: type[Task], num_envs: int, options: EnvOptions) -> None:
-        from multirotor_gym.wind import WindRamp, make_wind
+        from multirotor_gym.wind import WindRamp, WindScale, make_wind
 
         o = options
         control_hz, physics_hz, episode_seconds, obs_noise = o.control_hz, o.physics_hz, o.episode_seconds, o.obs_noise
@@ -549,6 +555,11 @@ class EpisodeBatch:
         weights = task_weights(task_class, reward_weights)
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
+        scale = check_level("wind_scale", o.wind_scale, MAX_WIND_SCALE, "(factor on the whole wind)")
+        if scale != 1.0:
+            if wind_model is None:
+                raise ValueError(f"wind_scale {o.wind_scale!r} needs a wind to scale (wind is None)")
+            wind_model = WindScale(wind_model, *(scale if isinstance(scale, tuple) else (scale, scale)))
         ramp = task_class.wind_ramp_of(o)
         if wind_model is not None and ramp > 0.0:
             wind_model = WindRamp(wind_model, ramp)

@@ -31,6 +31,10 @@ class EnvOptions:
         model: "model1" (default), "model2" or "model3" (the paper's simplifications).
         wind: None, a `multirotor_gym.wind` model (the env steps its own copy), a constant
             speed [m/s] or a severity ("light", "moderate", "severe").
+        wind_scale: a factor in [0, 3] on the whole wind (mean, turbulence and gust), or a pair
+            (low, high): each episode draws its factor uniformly in [low, high]
+            (`multirotor_gym.wind.WindScale`; ours: training that sees every wind strength up to
+            the worst, still air included at low = 0). Needs a wind; 1: the wind as given.
         control_hz: control (action) rate [Hz], in [1, 1000].
         physics_hz: RK4 rate [Hz], in [50, 20000], an integer multiple of ``control_hz``.
         episode_seconds: episode length [s] (None: the task's default), one control step to 3600 s.
@@ -64,6 +68,7 @@ class EnvOptions:
     vehicle: str | VehicleSpec | os.PathLike = "quad_x"
     model: str = "model1"
     wind: WindModel | float | str | None = None
+    wind_scale: float | tuple[float, float] = 1.0
     control_hz: float = 100.0
     physics_hz: float = 500.0
     episode_seconds: float | None = None

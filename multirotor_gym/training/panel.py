@@ -18,7 +18,7 @@ progress line is printed as each condition finishes.
 
 Conditions. Each is a set of env-keyword overrides applied on top of the
 *nominal* keyword arguments: the run's ``env_kwargs`` with ``randomize``,
-``obs_noise`` and ``wind`` removed (everything else, vehicle, model, episode
+``obs_noise``, ``wind`` and ``wind_scale`` removed (everything else, vehicle, model, episode
 length, observation frame, task options, stays as trained; a task that sets its
 own wind, WindHover's ``severity``, keeps it). In order:
 
@@ -72,7 +72,7 @@ from typing import Any
 from multirotor_gym.training.evaluate import evaluate_policy_fn, task_class
 
 #: Keys of the run's env_kwargs that the nominal row drops.
-NOMINAL_REMOVES = ("randomize", "obs_noise", "wind")
+NOMINAL_REMOVES = ("randomize", "obs_noise", "wind", "wind_scale")
 RANDOMIZE_LEVELS = (0.1, 0.2)
 OBS_NOISE_LEVELS = (0.01, 0.05)
 WIND_LEVELS = ("light", "moderate")
@@ -168,8 +168,9 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     default wind applied, defaults filled in, the vehicle as a `VehicleSpec`,
     randomize as a `Randomization`, the episode length in control steps."""
     from multirotor_gym import get_vehicle
-    from multirotor_gym.envs.core import check_obs_noise
+    from multirotor_gym.envs.core import check_level, check_obs_noise
     from multirotor_gym.envs.randomization import Randomization
+    from multirotor_gym.wind import MAX_WIND_SCALE
 
     task = task_class(env_id)
     out = {**task.options_class.defaults(), **env_kwargs}
@@ -181,6 +182,7 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     seconds = task.default_episode_seconds if out["episode_seconds"] is None else out["episode_seconds"]
     out["episode_seconds"] = int(round(float(seconds) * float(out["control_hz"])))
     out["obs_noise"] = check_obs_noise(out["obs_noise"])
+    out["wind_scale"] = check_level("wind_scale", out["wind_scale"], MAX_WIND_SCALE, "")
     if "error_integral" in out:
         out["error_integral"] = float(out["error_integral"]) if out["error_integral"] else None
     if "reward_weights" in out:

@@ -15,6 +15,7 @@ air-relative velocity itself). Models add: ``a + b`` is a `WindSum`.
 * `OneCosineGust`: MIL-F-8785C discrete 1-cosine gust.
 * `RandomHeading`: a model turned by a random per-env heading.
 * `WindRamp`: a model that builds up smoothly over its first seconds after reset.
+* `WindScale`: a model scaled by a factor drawn per env at each reset (severity spread).
 * `make_wind`, `wind_from_severity`: ready-made winds.
 """
 
@@ -33,6 +34,7 @@ from multirotor_gym.wind.dryden import (
 from multirotor_gym.wind.gust import OneCosineGust, one_cosine
 from multirotor_gym.wind.heading import RandomHeading
 from multirotor_gym.wind.ramp import WindRamp, ramp_factor
+from multirotor_gym.wind.scale import MAX_WIND_SCALE, WindScale
 
 #: Severity names accepted by `make_wind` and their `wind_from_severity` level.
 SEVERITY_LEVELS: dict[str, float] = {"light": 1.0 / 3.0, "moderate": 2.0 / 3.0, "severe": 1.0}
@@ -110,6 +112,7 @@ __all__ = [
     "DRYDEN_W20",
     "FOOT",
     "KNOT",
+    "MAX_WIND_SCALE",
     "MAX_WIND_SPEED",
     "SEVERITY_LEVELS",
     "ConstantWind",
@@ -120,6 +123,7 @@ __all__ = [
     "WindModel",
     "WindNotResetError",
     "WindRamp",
+    "WindScale",
     "WindSum",
     "dryden_intensities",
     "dryden_scale_lengths",
