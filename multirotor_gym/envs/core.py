@@ -536,6 +536,7 @@ class EpisodeBatch:
         seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
         check_number("episode_seconds", seconds, 1.0 / control_hz, MAX_EPISODE_SECONDS, "s")
         obs_noise = check_obs_noise(obs_noise)
+        wind_scale = check_level("wind_scale", o.wind_scale, MAX_WIND_SCALE, "(factor on the whole wind)")
         if o.action not in ACTIONS:
             raise ValueError(f"action must be one of {list(ACTIONS)}, got {o.action!r}")
         if observation_frame not in OBSERVATION_FRAMES:
@@ -555,11 +556,10 @@ class EpisodeBatch:
         weights = task_weights(task_class, reward_weights)
 
         wind_model = None if wind is None or (isinstance(wind, str) and wind == "none") else make_wind(wind)
-        scale = check_level("wind_scale", o.wind_scale, MAX_WIND_SCALE, "(factor on the whole wind)")
-        if scale != 1.0:
+        if wind_scale != 1.0:
             if wind_model is None:
                 raise ValueError(f"wind_scale {o.wind_scale!r} needs a wind to scale (wind is None)")
-            wind_model = WindScale(wind_model, *(scale if isinstance(scale, tuple) else (scale, scale)))
+            wind_model = WindScale(wind_model, *(wind_scale if isinstance(wind_scale, tuple) else (wind_scale,) * 2))
         ramp = task_class.wind_ramp_of(o)
         if wind_model is not None and ramp > 0.0:
             wind_model = WindRamp(wind_model, ramp)
