@@ -343,6 +343,12 @@ def check_obs_noise(value) -> float | tuple[float, float]:
     return check_level("obs_noise", value, MAX_OBS_NOISE, "(std of the Gaussian noise on every observation entry)")
 
 
+def check_wind_scale(value) -> float | tuple[float, float]:
+    """``wind_scale`` as a factor in [0, MAX_WIND_SCALE], or as a (low, high) pair of them
+    with low <= high (a factor drawn uniformly per episode); else ValueError naming it."""
+    return check_level("wind_scale", value, MAX_WIND_SCALE, "(factor on the whole wind)")
+
+
 def checked_action(action, shape: tuple[int, ...], meaning: str, name: str = "action") -> np.ndarray:
     """``action`` as a float64 array of exactly ``shape``, clipped to [-1, 1].
 
@@ -536,7 +542,7 @@ class EpisodeBatch:
         seconds = task_class.default_episode_seconds if episode_seconds is None else episode_seconds
         check_number("episode_seconds", seconds, 1.0 / control_hz, MAX_EPISODE_SECONDS, "s")
         obs_noise = check_obs_noise(obs_noise)
-        wind_scale = check_level("wind_scale", o.wind_scale, MAX_WIND_SCALE, "(factor on the whole wind)")
+        wind_scale = check_wind_scale(o.wind_scale)
         if o.action not in ACTIONS:
             raise ValueError(f"action must be one of {list(ACTIONS)}, got {o.action!r}")
         if observation_frame not in OBSERVATION_FRAMES:

@@ -168,9 +168,8 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     default wind applied, defaults filled in, the vehicle as a `VehicleSpec`,
     randomize as a `Randomization`, the episode length in control steps."""
     from multirotor_gym import get_vehicle
-    from multirotor_gym.envs.core import check_level, check_obs_noise
+    from multirotor_gym.envs.core import check_obs_noise, check_wind_scale
     from multirotor_gym.envs.randomization import Randomization
-    from multirotor_gym.wind import MAX_WIND_SCALE
 
     task = task_class(env_id)
     out = {**task.options_class.defaults(), **env_kwargs}
@@ -182,7 +181,7 @@ def resolved_kwargs(env_id: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     seconds = task.default_episode_seconds if out["episode_seconds"] is None else out["episode_seconds"]
     out["episode_seconds"] = int(round(float(seconds) * float(out["control_hz"])))
     out["obs_noise"] = check_obs_noise(out["obs_noise"])
-    out["wind_scale"] = check_level("wind_scale", out["wind_scale"], MAX_WIND_SCALE, "")
+    out["wind_scale"] = check_wind_scale(out["wind_scale"])
     if "error_integral" in out:
         out["error_integral"] = float(out["error_integral"]) if out["error_integral"] else None
     if "reward_weights" in out:
