@@ -48,8 +48,14 @@ def test_conditions_are_the_documented_set():
     # every other preset, not the run's own
     assert [n for n in names if n.startswith("vehicle=")] == [f"vehicle={v}" for v in list_vehicles() if v != "quad_x"]
     # the nominal row drops randomize, obs_noise, wind and wind_scale and keeps the rest
-    kwargs = {"vehicle": "hex", "randomize": 0.1, "obs_noise": 0.01, "wind": "light", "wind_scale": [0.5, 1.5]}
-    kwargs["observation_frame"] = "heading"
+    kwargs = {
+        "vehicle": "hex",
+        "randomize": 0.1,
+        "obs_noise": 0.01,
+        "wind": "light",
+        "wind_scale": [0.5, 1.5],
+        "observation_frame": "heading",
+    }
     assert nominal_kwargs(kwargs) == {"vehicle": "hex", "observation_frame": "heading"}
 
 

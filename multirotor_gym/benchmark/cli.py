@@ -119,7 +119,7 @@ def cli_main(argv: list[str] | None = None) -> int:
         return _main(argv)
     except SystemExit as exc:  # --help
         return int(exc.code or 0)
-    except (UsageError, ConfigError, ValueError, FileNotFoundError) as exc:
+    except (UsageError, ValueError, FileNotFoundError) as exc:  # ConfigError is a ValueError
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         print(f"multirotor-gym benchmark: error: {msg}", file=sys.stderr)
         return 2

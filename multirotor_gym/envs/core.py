@@ -48,7 +48,7 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from multirotor_gym.envs.layout import DEFAULT_REWARD_WEIGHTS, KERNEL_TERMS, observation_layout
+from multirotor_gym.envs.layout import DEFAULT_REWARD_WEIGHTS, KERNEL_TERMS, REWARD_TERMS, observation_layout
 from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.simulation import BatchedSimulation, check_num_envs, check_number, check_rates
 from multirotor_gym.layout import Field, Layout
@@ -98,8 +98,9 @@ HEADING_TOLERANCE = math.radians(5.0)
 #: error 5 m/s, 1 - R33 and 1 - cos(yaw error) at most 2, |rates| 5 rad/s, the squared action
 #: change per rotor at most 4 (actions in [-1, 1]), power 5 x hover.
 PENALTY_CAPS = {"velocity": 5.0, "attitude": 2.0, "heading": 2.0, "rate": 5.0, "smoothness": 4.0, "energy": 5.0}
-#: The bonus terms, each at most 1 before its weight.
-BONUS_TERMS = ("position", "precision", "rate_precision", "heading_precision", "success")
+#: The shaping bonuses (`REWARD_TERMS` of kind "bonus" but the alive bonus), each at most 1
+#: before its weight.
+BONUS_TERMS = tuple(f.name for f in REWARD_TERMS.fields if f.unit == "bonus" and f.name != "alive")
 
 
 def worst_step_penalty(weights: Mapping[str, float], task_caps: Mapping[str, float]) -> float:
