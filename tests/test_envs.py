@@ -508,7 +508,8 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     course left, so it does not fall when the target moves on to the next waypoint
     (on the distance to the current waypoint it would fall from ~0.7 to ~0.02), and
     the progress term adds up to 10 per metre of course flown, the course measured
-    here from the waypoints and the positions."""
+    here from the waypoints and the positions, and the approach term telescopes to 20 x
+    the potential's rise, 4 waypoints + exp(-d_end / 0.5 m) - exp(-d_start / 0.5 m)."""
     from multirotor_gym.agents.controllers import ControllerPolicy
 
     venv = gym.make_vec("multirotor_gym/Waypoint-v0", num_envs=4, vectorization_mode="vector_entry_point")
@@ -517,14 +518,16 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     task = batch.task
     points = task.waypoints.copy()
     legs = np.linalg.norm(np.diff(points, axis=1), axis=2).sum(axis=1)
-    start_left = np.linalg.norm(points[:, 0] - batch.sim.position, axis=1) + legs
+    start_distance = np.linalg.norm(points[:, 0] - batch.sim.position, axis=1)
+    start_left = start_distance + legs
     policy = ControllerPolicy(batch.sim.spec)
-    progress, switches = np.zeros(4), 0
+    progress, approach, switches = np.zeros(4), np.zeros(4), 0
     previous_bonus, previous_current = None, task.current.copy()
     for _ in range(1999):
         obs, _, terminated, _truncated, info = venv.step(policy(obs, venv.unwrapped))
         assert not terminated.any()
         progress += info["reward_progress"]
+        approach += info["reward_approach"]
         moved = task.current != previous_current
         if previous_bonus is not None and moved.any():
             switches += moved.sum()
@@ -533,6 +536,8 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     assert switches == 16 and np.all(task.current == 4)
     end_left = np.linalg.norm(points[:, -1] - batch.sim.position, axis=1)  # every waypoint reached
     np.testing.assert_allclose(progress, 10.0 * (start_left - end_left), rtol=1e-9)
+    rise = 4.0 + np.exp(-end_left / 0.5) - np.exp(-start_distance / 0.5)
+    np.testing.assert_allclose(approach, 20.0 * rise, rtol=1e-9)
     assert np.all(start_left > 11.0)  # 4 legs of 3-5 m, the first from a start within 1 m of its beginning
 
 

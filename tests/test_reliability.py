@@ -386,6 +386,31 @@ def test_waypoint_progress_loss_is_capped_per_step():
         assert reward > -env.batch.weights["crash"]
 
 
+def test_waypoint_approach_loss_is_capped_per_step():
+    """0.4 m from the waypoint, flying away at 20 m/s: the approach potential exp(-d / 0.5 m)
+    falls by more than 0.25 in a 10 Hz step and is charged 0.25 (-5); in a 100 Hz step it
+    falls by less and is charged in full (-20 x the fall)."""
+    for control_hz, capped in ((10.0, True), (100.0, False)):
+        env = gym.make("multirotor_gym/Waypoint-v0", control_hz=control_hz).unwrapped
+        env.reset(seed=0)
+        task, sim = env.batch.task, env.batch.sim
+        sim.state[0, 0:3] = task.target[0] + [0.4, 0.0, 0.0]
+        sim.state[0, 3:6] = 0.0
+        sim.update_derived()
+        env.step(np.zeros(4, dtype=np.float32))  # the potential now is that of this position
+        d0 = np.linalg.norm(task.position_error()[0])
+        sim.state[0, 3:6] = sim.rotation[0].T @ [20.0, 0.0, 0.0]  # 20 m/s away from the waypoint
+        sim.update_derived()
+        _, reward, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
+        fall = np.exp(-d0 / 0.5) - np.exp(-np.linalg.norm(task.position_error()[0]) / 0.5)
+        assert not terminated and task.current[0] == 0
+        if capped:
+            assert fall > 0.25 and info["reward_approach"] == pytest.approx(-5.0)
+        else:
+            assert 0.0 < fall < 0.25 and info["reward_approach"] == pytest.approx(-20.0 * fall)
+        assert reward > -env.batch.weights["crash"]
+
+
 # --------------------------------------------------------------------------- bounded fuzz
 
 

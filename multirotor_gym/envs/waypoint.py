@@ -14,8 +14,11 @@ Reward (ours): the common shaped terms of `DEFAULT_REWARD_WEIGHTS` on the curren
 waypoint, with the position and precision bonuses on the course left (distance
 to the current waypoint plus the legs after it) rather than on the distance to
 the current waypoint alone, plus ``progress`` (+10 per metre by which the course
-left shrank in the step; a step's loss is capped at 0.5 m, 50 m/s at 100 Hz) and
-``waypoint`` (+10 each time one is reached); the velocity weight is 0.02. The
+left shrank in the step; a step's loss is capped at 0.5 m, 50 m/s at 100 Hz),
+``waypoint`` (+10 each time one is reached) and ``approach`` (a potential difference,
+weight 20: Phi(s') - Phi(s) with Phi = waypoints reached + exp(-d / 0.5 m), d the
+distance to the current waypoint; its pull grows near the waypoint, and it telescopes,
+so hovering anywhere collects nothing; a step's loss is capped at 0.25, 5 of reward); the velocity weight is 0.02. The
 bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
 away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
@@ -54,6 +57,11 @@ class WaypointOptions(EnvOptions):
 
 #: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
 PROGRESS_LOSS_CAP = 0.5
+#: Length scale [m] of the approach potential exp(-d / APPROACH_SCALE).
+APPROACH_SCALE = 0.5
+#: Largest fall of the approach potential one step may be charged (penalty <= 20 * 0.25): at
+#: 100 Hz a flight away from the waypoint at 12 m/s or more, at 10 Hz one of 1.2 m/s.
+APPROACH_LOSS_CAP = 0.25
 
 
 class WaypointTask(Task):
@@ -62,7 +70,7 @@ class WaypointTask(Task):
     success_window = 0.0
     # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
     # of the course flown; the velocity penalty is light because moving is the task.
-    reward_weights = {"waypoint": -10.0, "progress": -10.0, "velocity": 0.02}
+    reward_weights = {"waypoint": -10.0, "progress": -10.0, "approach": -20.0, "velocity": 0.02}
     observation_blocks = (
         Field(
             "waypoints_ahead",
@@ -75,6 +83,13 @@ class WaypointTask(Task):
     task_reward_terms = (
         Field("progress", 1, "bonus", "-weight * metres by which the course left shrank (a loss capped at 0.5 m)"),
         Field("waypoint", 1, "bonus", "-weight each time a waypoint is reached"),
+        Field(
+            "approach",
+            1,
+            "bonus",
+            "-weight * (Phi(s') - Phi(s)), Phi = waypoints reached + exp(-d / 0.5 m), d to the current waypoint "
+            "(a fall capped at 0.25)",
+        ),
     )
 
     options_class = WaypointOptions
@@ -102,6 +117,8 @@ class WaypointTask(Task):
         #: Per env: distance still to fly [m], to the current waypoint and along the legs after it.
         self.course_left = np.zeros(B)
         self._progress = np.zeros(B)
+        self._potential = np.zeros(B)
+        self._approach = np.zeros(B)
 
     def block_sizes(self):
         return {"L": self.lookahead}
@@ -131,8 +148,11 @@ class WaypointTask(Task):
         rest[:, : K - 1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
         self._rest[index] = rest
         states = initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
-        self.course_left[index] = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1) + rest[:, 0]
+        distance = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1)
+        self.course_left[index] = distance + rest[:, 0]
         self._progress[index] = 0.0
+        self._potential[index] = np.exp(-distance / APPROACH_SCALE)
+        self._approach[index] = 0.0
         return states
 
     def advance(self):
@@ -144,9 +164,15 @@ class WaypointTask(Task):
         self.target[:] = self.waypoints[rows, np.minimum(self.current, self.num_waypoints - 1)]
         # Course left: to the current waypoint, then along the legs. It does not jump
         # when a waypoint is reached (the target moves on by exactly one leg).
-        left = np.linalg.norm(self.position_error(), axis=1) + self.bonus_offset()
+        distance = np.linalg.norm(self.position_error(), axis=1)
+        left = distance + self.bonus_offset()
         self._progress = self.course_left - left
         self.course_left = left
+        # Ours: potential-based shaping (Ng, Harada and Russell 1999, without the discount).
+        # Counting the waypoints reached keeps Phi rising when the target moves on.
+        potential = self.current + np.exp(-distance / APPROACH_SCALE)
+        self._approach = potential - self._potential
+        self._potential = potential
 
     def bonus_offset(self):
         return self._rest[np.arange(self.sim.num_envs), self.current]
@@ -159,8 +185,13 @@ class WaypointTask(Task):
 
     def reward_terms(self):
         # A step's lost progress is capped at PROGRESS_LOSS_CAP (m): at 100 Hz that is 50 m/s
-        # away from the course, so the cap only binds at low control rates or near divergence.
-        return {"waypoint": self._reached, "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP)}
+        # away from the course, so the cap only binds at low control rates or near divergence;
+        # the approach term's cap the same way, so that no step survived scores below a crash.
+        return {
+            "waypoint": self._reached,
+            "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
+            "approach": np.maximum(self._approach, -APPROACH_LOSS_CAP),
+        }
 
     def success(self, error, rate):
         return (self.current >= self.num_waypoints) & (error < self.reach_radius) & self.heading_held()
