@@ -11,7 +11,7 @@ the info key reward_heading_precision, 0 at its default weight, added with every
 array unchanged to the bit; ForwardFlight-v0's reward and reward_alive re-recorded when its
 alive bonus became 7.2, and its noise_random_wind observations when the noise left its
 structurally zero entries alone, every other array unchanged; Waypoint-v0's reward and its
-new reward_approach when the approach term was added, every other array kept as recorded),
+new reward_approach and reward_course when those terms were added, every other array kept as recorded),
 written by ``python -m tests.rollouts --record``; `test_rollouts.py` checks that today's
 code gives the same to 1e-6 (another CPU's vectorised libm may differ in the last
 bit: 2.7e-13 seen), and ``python -m tests.rollouts --check`` checks it bit for bit. On

@@ -509,7 +509,8 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
     (on the distance to the current waypoint it would fall from ~0.7 to ~0.02), and
     the progress term adds up to 10 per metre of course flown, the course measured
     here from the waypoints and the positions, and the approach term telescopes to 20 x
-    the potential's rise, 4 waypoints + exp(-d_end / 0.5 m) - exp(-d_start / 0.5 m)."""
+    the potential's rise, 4 waypoints + exp(-d_end / 0.5 m) - exp(-d_start / 0.5 m); the
+    course bonus is the fraction flown, 1 - course left / course at the start, each step."""
     from multirotor_gym.agents.controllers import ControllerPolicy
 
     venv = gym.make_vec("multirotor_gym/Waypoint-v0", num_envs=4, vectorization_mode="vector_entry_point")
@@ -528,6 +529,10 @@ def test_waypoint_reward_does_not_drop_when_a_waypoint_is_reached():
         assert not terminated.any()
         progress += info["reward_progress"]
         approach += info["reward_approach"]
+        k = np.minimum(task.current, 3)
+        left = np.linalg.norm(points[np.arange(4), k] - batch.sim.position, axis=1)
+        left += [np.linalg.norm(np.diff(points[i, k[i] :], axis=0), axis=1).sum() for i in range(4)]
+        np.testing.assert_allclose(info["reward_course"], np.clip(1.0 - left / start_left, 0.0, 1.0), atol=1e-12)
         moved = task.current != previous_current
         if previous_bonus is not None and moved.any():
             switches += moved.sum()

@@ -18,7 +18,10 @@ left shrank in the step; a step's loss is capped at 0.5 m, 50 m/s at 100 Hz),
 ``waypoint`` (+10 each time one is reached) and ``approach`` (a potential difference,
 weight 20: Phi(s') - Phi(s) with Phi = waypoints reached + exp(-d / 0.5 m), d the
 distance to the current waypoint; its pull grows near the waypoint, and it telescopes,
-so hovering anywhere collects nothing; a step's loss is capped at 0.25, 5 of reward); the velocity weight is 0.02. The
+so hovering anywhere collects nothing; a step's loss is capped at 0.25, 5 of reward) and
+``course`` (+1 per step times the fraction of the course flown, 1 - course left / course
+left at the start, clipped to [0, 1]: a step spent short of the end costs, so finishing
+sooner pays); the velocity weight is 0.02. The
 bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
 away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
@@ -70,7 +73,7 @@ class WaypointTask(Task):
     success_window = 0.0
     # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
     # of the course flown; the velocity penalty is light because moving is the task.
-    reward_weights = {"waypoint": -10.0, "progress": -10.0, "approach": -20.0, "velocity": 0.02}
+    reward_weights = {"waypoint": -10.0, "progress": -10.0, "approach": -20.0, "course": -1.0, "velocity": 0.02}
     observation_blocks = (
         Field(
             "waypoints_ahead",
@@ -90,6 +93,7 @@ class WaypointTask(Task):
             "-weight * (Phi(s') - Phi(s)), Phi = waypoints reached + exp(-d / 0.5 m), d to the current waypoint "
             "(a fall capped at 0.25)",
         ),
+        Field("course", 1, "bonus", "-weight per step * the fraction of the course flown, in [0, 1]"),
     )
 
     options_class = WaypointOptions
@@ -116,6 +120,7 @@ class WaypointTask(Task):
         self._rest = np.zeros((B, num_waypoints + 1))
         #: Per env: distance still to fly [m], to the current waypoint and along the legs after it.
         self.course_left = np.zeros(B)
+        self._course_length = np.ones(B)  # course left at the episode's start
         self._progress = np.zeros(B)
         self._potential = np.zeros(B)
         self._approach = np.zeros(B)
@@ -150,6 +155,7 @@ class WaypointTask(Task):
         states = initial_state_near_hover(self.sim, rng, start, 1.0, np.deg2rad(20.0), 0.5, 0.5, 0.1)
         distance = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1)
         self.course_left[index] = distance + rest[:, 0]
+        self._course_length[index] = self.course_left[index]
         self._progress[index] = 0.0
         self._potential[index] = np.exp(-distance / APPROACH_SCALE)
         self._approach[index] = 0.0
@@ -191,6 +197,7 @@ class WaypointTask(Task):
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
             "approach": np.maximum(self._approach, -APPROACH_LOSS_CAP),
+            "course": np.clip(1.0 - self.course_left / self._course_length, 0.0, 1.0),
         }
 
     def success(self, error, rate):
