@@ -99,6 +99,14 @@ multirotor_gym/Trajectory-v0:
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.5)
   env_kwargs:
     observation_frame: heading
+    error_integral: 10.0
+    error_integral_radius: 0.5
+    action: rotor_speed
+    randomize: 0.2
+    obs_noise:
+    - 0.0
+    - 0.01
+    wind: light
     reward_weights:
       heading: 0.5
       heading_precision: 0.3
@@ -106,6 +114,14 @@ multirotor_gym/Trajectory-v0:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
+        error_integral: 10.0
+        error_integral_radius: 0.5
+        action: rotor_speed
+        randomize: 0.2
+        obs_noise:
+        - 0.0
+        - 0.01
+        wind: light
         reward_weights:
           heading: 0.5
           heading_precision: 0.3
