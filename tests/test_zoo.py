@@ -18,7 +18,7 @@ import pytest
 
 import multirotor_gym  # noqa: F401  (registers the ids)
 from multirotor_gym.training import zoo
-from multirotor_gym.training.config import ConfigError, tomllib
+from multirotor_gym.training.config import ConfigError, load_hyperparams, tomllib
 
 
 @pytest.fixture
@@ -98,7 +98,10 @@ def test_every_yaml_field_maps_back_to_its_toml_value(algo, yaml):
 def test_schedules_and_floats_reach_rl_zoo_as_it_reads_them(yaml):
     loaded = yaml.safe_load(shipped("ppo").read_text())
     assert loaded[HOVER]["learning_rate"] == pytest.approx(3e-4) and isinstance(loaded[HOVER]["learning_rate"], float)
-    assert loaded["multirotor_gym/Waypoint-v0"]["learning_rate"] == "lin_3e-4"  # a schedule stays a string
+    # No shipped recipe has a schedule now: one written from a table that has it stays a string.
+    table = {**load_hyperparams("ppo", HOVER), "learning_rate": "lin_3e-4"}
+    written = yaml.safe_load(zoo.zoo_yaml_text("ppo", {HOVER: table}))
+    assert written[HOVER]["learning_rate"] == "lin_3e-4"
 
 
 def test_cli_check_and_write(tmp_path, monkeypatch, yaml):

@@ -68,7 +68,7 @@ multirotor_gym/WindHover-v0:
 
 # multirotor_gym/Waypoint-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Waypoint-v0:
-  n_timesteps: 8000000
+  n_timesteps: 20000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
@@ -76,14 +76,18 @@ multirotor_gym/Waypoint-v0:
   batch_size: 1024
   n_epochs: 5
   gamma: 0.99
-  learning_rate: lin_3e-4
+  learning_rate: 0.0003
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.5)
   env_kwargs:
     observation_frame: heading
+    reward_weights:
+      heading_precision: 0.3
   vec_env_wrapper:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
+        reward_weights:
+          heading_precision: 0.3
 
 # multirotor_gym/Trajectory-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Trajectory-v0:
