@@ -132,7 +132,7 @@ multirotor_gym/Trajectory-v0:
 
 # multirotor_gym/ForwardFlight-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/ForwardFlight-v0:
-  n_timesteps: 20000000
+  n_timesteps: 30000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
