@@ -81,13 +81,19 @@ multirotor_gym/Waypoint-v0:
   env_kwargs:
     observation_frame: heading
     reward_weights:
+      heading: 0.5
       heading_precision: 0.3
+      progress: -30.0
+      course: -3.0
   vec_env_wrapper:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
         reward_weights:
+          heading: 0.5
           heading_precision: 0.3
+          progress: -30.0
+          course: -3.0
 
 # multirotor_gym/Trajectory-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Trajectory-v0:
