@@ -156,9 +156,8 @@ class WaypointTask(Task):
         distance = np.linalg.norm(points[:, 0] - states[:, 0:3], axis=1)
         self.course_left[index] = distance + rest[:, 0]
         self._course_length[index] = self.course_left[index]
-        self._progress[index] = 0.0
+        # _progress and _approach need no reset: advance() sets them for every env before they are read.
         self._potential[index] = np.exp(-distance / APPROACH_SCALE)
-        self._approach[index] = 0.0
         return states
 
     def advance(self):
