@@ -575,6 +575,39 @@ def test_heading_precision_bonus_is_sharp_at_the_reference_and_wraps():
     assert info["reward_heading_precision"] > 2.0 * np.exp(-1.0)  # 2 pi - 6.2 = 0.083 rad apart, not 6.2
 
 
+def test_waypoint_final_heading_bonuses_pay_only_once_the_course_is_flown():
+    """Waypoint's final heading bonuses: 0 while a waypoint is left (whatever the heading), then
+    (1 + cos(yaw - yaw_ref)) / 2 and exp(-|yaw - yaw_ref| / 0.1 rad) on the wrapped angle, the
+    yaw read here from the rotation matrix after the step; both off at the default weights."""
+    assert make("multirotor_gym/Waypoint-v0").unwrapped.batch.weights["final_heading"] == 0.0
+    assert make("multirotor_gym/Waypoint-v0").unwrapped.batch.weights["final_heading_precision"] == 0.0
+    env = make(
+        "multirotor_gym/Waypoint-v0", reward_weights={"final_heading": -2.0, "final_heading_precision": -3.0}
+    ).unwrapped
+    env.reset(seed=0)
+    task, sim = env.batch.task, env.batch.sim
+    for done, yaw_ref, yaw in (
+        (False, 0.0, 1.5),
+        (True, 0.0, 0.0),
+        (True, 0.0, 1.5),
+        (True, 0.4, -0.4),
+        (True, -3.1, 3.1),
+    ):
+        task.current[:] = task.num_waypoints if done else task.num_waypoints - 1
+        task.yaw_ref[:] = yaw_ref
+        # Far from the last waypoint, so that no step reaches one and changes `current`.
+        sim.state[0, 0:3] = task.waypoints[0, -1] + [2.0, 0.0, 0.0]
+        sim.state[0, 6:10] = [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
+        sim.state[0, 10:13] = 0.0
+        sim.update_derived()
+        _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+        rot = sim.rotation[0]
+        gap = np.angle(np.exp(1j * (np.arctan2(rot[1, 0], rot[0, 0]) - yaw_ref)))
+        assert info["reward_final_heading"] == pytest.approx(2.0 * done * (1.0 + np.cos(gap)) / 2.0)
+        assert info["reward_final_heading_precision"] == pytest.approx(3.0 * done * np.exp(-abs(gap) / 0.1))
+    assert info["reward_final_heading_precision"] > 3.0 * np.exp(-1.0)  # 0.083 rad apart across +-pi, not 6.2
+
+
 @pytest.mark.parametrize("randomize", [None, {"motor": 0.3, "battery": 0.3}])
 def test_rotor_speed_action_holds_the_commanded_speeds(randomize):
     """action="rotor_speed": a constant command a -> Omega* = (a + 1)/2 Omega_max, held by

@@ -21,7 +21,10 @@ distance to the current waypoint; its pull grows near the waypoint, and it teles
 so hovering anywhere collects nothing; a step's loss is capped at 0.25, 5 of reward) and
 ``course`` (+1 per step times the fraction of the course flown, 1 - course left / course
 left at the start, clipped to [0, 1]: a step spent short of the end costs, so finishing
-sooner pays); the velocity weight is 0.02. The
+sooner pays); the velocity weight is 0.02. ``final_heading`` ((1 + cos(yaw - yaw_ref)) / 2)
+and ``final_heading_precision`` (exp(-|yaw - yaw_ref| / 0.1 rad)), bonuses paid only once
+every waypoint is reached, are off by default (weight 0): with them a recipe can leave the
+common heading terms off, which charge the heading all along the course. The
 bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
 away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
@@ -37,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
-from multirotor_gym.envs.core import Task, check_number, initial_state_near_hover
+from multirotor_gym.envs.core import HEADING_PRECISION_SCALE, Task, check_number, initial_state_near_hover
 from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.layout import Field
@@ -73,7 +76,15 @@ class WaypointTask(Task):
     success_window = 0.0
     # Negative weights on counts and distances: bonuses. Progress pays 10 per metre
     # of the course flown; the velocity penalty is light because moving is the task.
-    reward_weights = {"waypoint": -10.0, "progress": -10.0, "approach": -20.0, "course": -1.0, "velocity": 0.02}
+    reward_weights = {
+        "waypoint": -10.0,
+        "progress": -10.0,
+        "approach": -20.0,
+        "course": -1.0,
+        "final_heading": 0.0,
+        "final_heading_precision": 0.0,
+        "velocity": 0.02,
+    }
     observation_blocks = (
         Field(
             "waypoints_ahead",
@@ -94,6 +105,18 @@ class WaypointTask(Task):
             "(a fall capped at 0.25)",
         ),
         Field("course", 1, "bonus", "-weight per step * the fraction of the course flown, in [0, 1]"),
+        Field(
+            "final_heading",
+            1,
+            "bonus",
+            "-weight * (1 + cos(yaw - yaw_ref)) / 2 once every waypoint is reached (0 before; off by default)",
+        ),
+        Field(
+            "final_heading_precision",
+            1,
+            "bonus",
+            "-weight * exp(-|yaw - yaw_ref| / 0.1 rad) once every waypoint is reached (0 before; off by default)",
+        ),
     )
 
     options_class = WaypointOptions
@@ -192,11 +215,21 @@ class WaypointTask(Task):
         # A step's lost progress is capped at PROGRESS_LOSS_CAP (m): at 100 Hz that is 50 m/s
         # away from the course, so the cap only binds at low control rates or near divergence;
         # the approach term's cap the same way, so that no step survived scores below a crash.
+        # The final heading bonuses: the common heading terms' shapes (heading, heading_precision),
+        # paid only once the course is flown: the success rule checks the heading at the end
+        # alone, and the common terms, paid all along, slowed the flight (docs/experiments.md).
+        # Bonuses, not penalties, so that reaching the last waypoint never costs reward.
+        done = (self.current >= self.num_waypoints).astype(float)
+        c, s = self.sim.heading[:, 0], self.sim.heading[:, 1]
+        cos_gap = c * np.cos(self.yaw_ref) + s * np.sin(self.yaw_ref)
+        sin_gap = s * np.cos(self.yaw_ref) - c * np.sin(self.yaw_ref)
         return {
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
             "approach": np.maximum(self._approach, -APPROACH_LOSS_CAP),
             "course": np.clip(1.0 - self.course_left / self._course_length, 0.0, 1.0),
+            "final_heading": done * 0.5 * (1.0 + cos_gap),
+            "final_heading_precision": done * np.exp(-np.abs(np.arctan2(sin_gap, cos_gap)) / HEADING_PRECISION_SCALE),
         }
 
     def success(self, error, rate):
