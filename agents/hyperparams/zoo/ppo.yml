@@ -27,6 +27,7 @@ multirotor_gym/Hover-v0:
     wind: light
     reward_weights:
       heading_precision: 1.0
+      smoothness: 0.3
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
@@ -44,6 +45,7 @@ multirotor_gym/Hover-v0:
         wind: light
         reward_weights:
           heading_precision: 1.0
+          smoothness: 0.3
 
 # multirotor_gym/WindHover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/WindHover-v0:
