@@ -483,11 +483,16 @@ class Task:
         ``error`` is |position error| [m] and ``rate`` |body rates| [rad/s], per env."""
         return error < 0.1
 
-    def heading_held(self, tolerance: float = HEADING_TOLERANCE) -> np.ndarray:
-        """Per env: is the yaw within ``tolerance`` [rad] of the heading reference ``yaw_ref``?
-        (cos(yaw - yaw_ref) from the cos, sin of the yaw in `BatchedSimulation.heading`.)"""
+    def heading_gap(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per env: cos and sin of yaw - ``yaw_ref``, from the cos, sin of the yaw in
+        `BatchedSimulation.heading`."""
         c, s = self.sim.heading[:, 0], self.sim.heading[:, 1]
-        return c * np.cos(self.yaw_ref) + s * np.sin(self.yaw_ref) > math.cos(tolerance)
+        c_ref, s_ref = np.cos(self.yaw_ref), np.sin(self.yaw_ref)
+        return c * c_ref + s * s_ref, s * c_ref - c * s_ref
+
+    def heading_held(self, tolerance: float = HEADING_TOLERANCE) -> np.ndarray:
+        """Per env: is the yaw within ``tolerance`` [rad] of the heading reference ``yaw_ref``?"""
+        return self.heading_gap()[0] > math.cos(tolerance)
 
     # -- shared ------------------------------------------------------------
     def to_observation_frame(self, vectors: np.ndarray) -> np.ndarray:

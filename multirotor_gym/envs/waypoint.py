@@ -220,9 +220,7 @@ class WaypointTask(Task):
         # alone, and the common terms, paid all along, slowed the flight (docs/experiments.md).
         # Bonuses, not penalties, so that reaching the last waypoint never costs reward.
         done = (self.current >= self.num_waypoints).astype(float)
-        c, s = self.sim.heading[:, 0], self.sim.heading[:, 1]
-        cos_gap = c * np.cos(self.yaw_ref) + s * np.sin(self.yaw_ref)
-        sin_gap = s * np.cos(self.yaw_ref) - c * np.sin(self.yaw_ref)
+        cos_gap, sin_gap = self.heading_gap()
         return {
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
