@@ -49,7 +49,7 @@ multirotor_gym/Hover-v0:
 
 # multirotor_gym/WindHover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/WindHover-v0:
-  n_timesteps: 13000000
+  n_timesteps: 20000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
@@ -62,11 +62,13 @@ multirotor_gym/WindHover-v0:
   env_kwargs:
     observation_frame: heading
     error_integral: 2.0
+    action: rotor_speed
   vec_env_wrapper:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
         error_integral: 2.0
+        action: rotor_speed
 
 # multirotor_gym/Waypoint-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Waypoint-v0:
