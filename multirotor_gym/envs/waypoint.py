@@ -23,8 +23,10 @@ so hovering anywhere collects nothing; a step's loss is capped at 0.25, 5 of rew
 left at the start, clipped to [0, 1]: a step spent short of the end costs, so finishing
 sooner pays); the velocity weight is 0.02. ``final_heading`` ((1 + cos(yaw - yaw_ref)) / 2)
 and ``final_heading_precision`` (exp(-|yaw - yaw_ref| / 0.1 rad)), bonuses paid only once
-every waypoint is reached, are off by default (weight 0): with them a recipe can leave the
-common heading terms off, which charge the heading all along the course. The
+every waypoint is reached, are off by default (weight 0): they let a recipe leave off the
+common heading terms, which charge the heading all along the course (tried on quad_x: with
+the heading free along the course the policy spins about down and misses the heading at the
+end, 0-1 %; docs/experiments.md, stop 23). The
 bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
 away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
