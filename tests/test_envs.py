@@ -557,6 +557,21 @@ def test_rate_precision_bonus_follows_the_body_rates():
         assert info["reward_rate_precision"] == pytest.approx(1.5 * np.exp(-omega / 0.1))
 
 
+def test_yaw_rate_penalty_charges_the_yaw_rate_alone():
+    """-w min(|r|, 5 rad/s) on the body yaw rate r: the roll and pitch rates cost nothing
+    in it (the "rate" term charges all three), and a spin past 5 rad/s costs no more."""
+    env = make("multirotor_gym/Hover-v0", reward_weights={"yaw_rate": 0.4}).unwrapped
+    env.reset(seed=0)
+    assert make("multirotor_gym/Hover-v0").unwrapped.batch.weights["yaw_rate"] == 0.0  # off by default
+    for rates in ([0.0, 0.0, 0.0], [2.0, -1.5, 0.0], [0.0, 0.0, -0.7], [0.5, 0.5, 9.0]):
+        env.batch.sim.state[0, 10:13] = rates
+        _, _, _, _, info = env.step(np.zeros(4, dtype=np.float32))
+        r = env.batch.sim.rates[0, 2]  # after the step, as the reward sees it
+        assert info["reward_yaw_rate"] == pytest.approx(-0.4 * min(abs(r), 5.0))
+        if rates[2] == 0.0:
+            assert abs(info["reward_yaw_rate"]) < 0.4 * 0.1  # roll and pitch alone barely couple into r
+
+
 def test_heading_precision_bonus_is_sharp_at_the_reference_and_wraps():
     """exp(-|yaw - yaw_ref| / 0.1 rad) on the wrapped angle: 1 at the reference, the same
     for +-d, and a yaw just short of +pi from a reference just past -pi is close to it."""

@@ -86,6 +86,7 @@ _KERNEL_COLUMNS = np.array(
             "heading_precision",
             "alive",
             "crash",
+            "yaw_rate",
         )
     ],
     dtype=np.int64,
@@ -95,9 +96,17 @@ HEADING_PRECISION_SCALE = 0.1  # rad
 #: Success rules that command a heading hold it within this [rad] (5 deg).
 HEADING_TOLERANCE = math.radians(5.0)
 #: The most each capped penalty of `_common_terms` costs on a step, before its weight: speed
-#: error 5 m/s, 1 - R33 and 1 - cos(yaw error) at most 2, |rates| 5 rad/s, the squared action
+#: error 5 m/s, 1 - R33 and 1 - cos(yaw error) at most 2, |rates| and |yaw rate| 5 rad/s, the squared action
 #: change per rotor at most 4 (actions in [-1, 1]), power 5 x hover.
-PENALTY_CAPS = {"velocity": 5.0, "attitude": 2.0, "heading": 2.0, "rate": 5.0, "smoothness": 4.0, "energy": 5.0}
+PENALTY_CAPS = {
+    "velocity": 5.0,
+    "attitude": 2.0,
+    "heading": 2.0,
+    "rate": 5.0,
+    "yaw_rate": 5.0,
+    "smoothness": 4.0,
+    "energy": 5.0,
+}
 #: The shaping bonuses (`REWARD_TERMS` of kind "bonus" but the alive bonus), each at most 1
 #: before its weight.
 BONUS_TERMS = tuple(f.name for f in REWARD_TERMS.fields if f.unit == "bonus" and f.name != "alive")
@@ -158,6 +167,9 @@ def _common_terms(
         norms[b, 0] = e
         norms[b, 1] = rate_norm
         terms[b, col[5]] = -weights[col[5]] * min(rate_norm, 5.0)
+        # Ours: the yaw rate alone, so that a spin can be charged without charging the
+        # roll and pitch rates that flying needs (the "rate" term charges all three).
+        terms[b, col[12]] = -weights[col[12]] * min(abs(x[b, 12]), 5.0)
         terms[b, col[6]] = -weights[col[6]] * smooth / n
         terms[b, col[7]] = -weights[col[7]] * min(power[b] / hover_power, 5.0)
         terms[b, col[8]] = weights[col[8]] * math.exp(-rate_norm / RATE_PRECISION_SCALE)
