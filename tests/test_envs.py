@@ -215,6 +215,7 @@ BAD_TASK_KWARGS = [
     ("multirotor_gym/Waypoint-v0", dict(num_waypoints=0), r"num_waypoints must be an integer in \[1, 50\]"),
     ("multirotor_gym/Waypoint-v0", dict(lookahead=2.0), r"lookahead must be an integer in \[0, 10\]"),
     ("multirotor_gym/Waypoint-v0", dict(reach_radius="0.3"), r"reach_radius must be a number in \[0.05, 5\] m"),
+    ("multirotor_gym/Waypoint-v0", dict(guidance_speed=0.0), r"guidance_speed must be a number in \[0.1, 10\] m/s"),
     ("multirotor_gym/WindHover-v0", dict(wind=100.0), "wind speed must be finite and in"),
 ]
 
@@ -621,6 +622,48 @@ def test_waypoint_final_heading_bonuses_pay_only_once_the_course_is_flown():
         assert info["reward_final_heading"] == pytest.approx(2.0 * done * (1.0 + np.cos(gap)) / 2.0)
         assert info["reward_final_heading_precision"] == pytest.approx(3.0 * done * np.exp(-abs(gap) / 0.1))
     assert info["reward_final_heading_precision"] > 3.0 * np.exp(-1.0)  # 0.083 rad apart across +-pi, not 6.2
+
+
+def test_waypoint_guidance_charges_the_gap_to_a_velocity_at_the_current_waypoint():
+    """Waypoint's guidance term: min(|v - v_g|, 5 m/s), v_g toward the current waypoint at
+    ``guidance_speed``, times min(1, course left / 1 m); the course left (distance to the
+    current waypoint and the legs after it) recomputed here from the waypoints. Off by default."""
+    assert make("multirotor_gym/Waypoint-v0").unwrapped.batch.weights["guidance"] == 0.0
+    env = make("multirotor_gym/Waypoint-v0", guidance_speed=2.0, reward_weights={"guidance": 0.5}).unwrapped
+    env.reset(seed=0)
+    task, sim = env.batch.task, env.batch.sim
+    points = task.waypoints[0]
+    gaps = []
+    # (waypoint index, position offset from it, velocity as a multiple of the unit vector to it
+    # and of one across it)
+    for index, offset, along, across in (
+        (0, 2.0, 2.0, 0.0),  # flying at it at the guidance speed: ~0
+        (1, 2.0, 0.0, 2.0),  # circling at 2 m/s: |v - v_g| = 2 sqrt 2
+        (3, 0.6, 0.0, 0.0),  # parked 0.6 m from the last: v_g slowed to 1.2 m/s
+        (3, 0.2, 0.2, 0.0),  # closing the last 0.2 m at 0.2 m/s: v_g 0.4 m/s, 0.2 short
+        (2, 3.0, -6.0, 0.0),  # flying away at 6 m/s: capped at 5
+    ):
+        task.current[:] = index
+        task.target[0] = points[index]
+        task.reach_radius = 0.1  # so that no step here reaches a waypoint
+        away = np.cross(points[index] - points[index - 1] if index else [1.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+        away /= np.linalg.norm(away)
+        side = np.cross(away, [0.0, 0.0, 1.0])
+        sim.state[0, 0:3] = points[index] + offset * away
+        sim.state[0, 3:6] = along * -away + across * side  # body = world at zero attitude
+        sim.state[0, 6:10] = [1.0, 0.0, 0.0, 0.0]
+        sim.state[0, 10:13] = 0.0
+        sim.update_derived()
+        _, _, terminated, _, info = env.step(np.zeros(4, dtype=np.float32))
+        assert not terminated and task.current[0] == index
+        error = points[index] - sim.position[0]
+        left = np.linalg.norm(error) + np.linalg.norm(np.diff(points[index:], axis=0), axis=1).sum()
+        guide = 2.0 * min(1.0, left) * error / np.linalg.norm(error)
+        expected = min(np.linalg.norm(sim.velocity_world[0] - guide), 5.0)
+        assert info["reward_guidance"] == pytest.approx(-0.5 * expected)
+        gaps.append(expected)
+    assert gaps[0] < 0.1 and gaps[1] == pytest.approx(2.0 * np.sqrt(2.0), abs=0.1)
+    assert gaps[2] == pytest.approx(1.2, abs=0.05) and gaps[3] == pytest.approx(0.2, abs=0.05) and gaps[4] == 5.0
 
 
 @pytest.mark.parametrize("randomize", [None, {"motor": 0.3, "battery": 0.3}])

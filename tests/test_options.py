@@ -18,7 +18,7 @@ from multirotor_gym.training.evaluate import task_class
 TASK_OWN = {
     "multirotor_gym/Hover-v0": {"start_radius", "tilt_max_deg", "rate_max", "speed_max", "yaw_target"},
     "multirotor_gym/WindHover-v0": {"severity", "start_radius"},
-    "multirotor_gym/Waypoint-v0": {"num_waypoints", "lookahead", "reach_radius"},
+    "multirotor_gym/Waypoint-v0": {"num_waypoints", "lookahead", "reach_radius", "guidance_speed"},
     "multirotor_gym/Trajectory-v0": {"path"},
     "multirotor_gym/ForwardFlight-v0": {"min_airspeed", "max_airspeed", "command_period"},
 }

@@ -26,8 +26,11 @@ and ``final_heading_precision`` (exp(-|yaw - yaw_ref| / 0.1 rad)), bonuses paid 
 every waypoint is reached, are off by default (weight 0): they let a recipe leave off the
 common heading terms, which charge the heading all along the course (tried on quad_x: with
 the heading free along the course the policy spins about down and misses the heading at the
-end, 0-1 %; docs/experiments.md, stop 23). The
-bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
+end, 0-1 %; docs/experiments.md, stop 23). ``guidance`` (off by default) charges
+min(|v - v_g|, 5 m/s), v_g a velocity toward the current waypoint at ``guidance_speed``
+(1.5 m/s) that slows in proportion within the last metre of the course: circling a
+waypoint or parking beside it, which progress and approach leave free, then costs. The
+position and precision bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
 away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
 last with the heading within 5 deg of the heading reference (north, the yaw of
@@ -56,11 +59,14 @@ class WaypointOptions(EnvOptions):
         num_waypoints: waypoints in the course, an integer in [1, 50].
         lookahead: waypoints after the current one in the observation, an integer in [0, 10].
         reach_radius: a waypoint counts as reached within this distance [m], in [0.05, 5].
+        guidance_speed: the speed [m/s] of the ``guidance`` reward term's velocity, in [0.1, 10]
+            (the term is off by default; this option changes nothing else).
     """
 
     num_waypoints: int = 4
     lookahead: int = 2
     reach_radius: float = 0.3
+    guidance_speed: float = 1.5
 
 
 #: Largest course length [m] one step may lose in the progress term (penalty <= 10 * 0.5).
@@ -70,6 +76,10 @@ APPROACH_SCALE = 0.5
 #: Largest fall of the approach potential one step may be charged (penalty <= 20 * 0.25): at
 #: 100 Hz a flight away from the waypoint at 12 m/s or more, at 10 Hz one of 1.2 m/s.
 APPROACH_LOSS_CAP = 0.25
+#: Course left [m] within which the guidance velocity slows down in proportion.
+GUIDANCE_SLOWDOWN = 1.0
+#: Largest speed error [m/s] the guidance term charges (as the common velocity term's cap).
+GUIDANCE_ERROR_CAP = 5.0
 
 
 class WaypointTask(Task):
@@ -85,8 +95,10 @@ class WaypointTask(Task):
         "course": -1.0,
         "final_heading": 0.0,
         "final_heading_precision": 0.0,
+        "guidance": 0.0,
         "velocity": 0.02,
     }
+    penalty_caps = {"guidance": GUIDANCE_ERROR_CAP}
     observation_blocks = (
         Field(
             "waypoints_ahead",
@@ -119,6 +131,13 @@ class WaypointTask(Task):
             "bonus",
             "-weight * exp(-|yaw - yaw_ref| / 0.1 rad) once every waypoint is reached (0 before; off by default)",
         ),
+        Field(
+            "guidance",
+            1,
+            "penalty",
+            "weight * min(|v - v_g|, 5 m/s), v_g toward the current waypoint at ``guidance_speed``, slowing "
+            "in proportion within 1 m of the course's end (off by default)",
+        ),
     )
 
     options_class = WaypointOptions
@@ -135,6 +154,7 @@ class WaypointTask(Task):
         if isinstance(lookahead, bool) or not isinstance(lookahead, numbers.Integral) or not 0 <= lookahead <= 10:
             raise ValueError(f"lookahead must be an integer in [0, 10], got {lookahead!r}")
         self.reach_radius = check_number("reach_radius", reach_radius, 0.05, 5.0, "m")
+        self.guidance_speed = check_number("guidance_speed", options.guidance_speed, 0.1, 10.0, "m/s")
         self.num_waypoints = int(num_waypoints)
         self.lookahead = int(lookahead)
         B = sim.num_envs
@@ -223,6 +243,13 @@ class WaypointTask(Task):
         # Bonuses, not penalties, so that reaching the last waypoint never costs reward.
         done = (self.current >= self.num_waypoints).astype(float)
         cos_gap, sin_gap = self.heading_gap()
+        # Guidance (ours): a velocity toward the current waypoint, full speed until the last
+        # metre of the course, so that circling a waypoint or parking beside it costs what
+        # flying at it does not (progress and approach pay only for the distance closed).
+        error = self.position_error()
+        distance = np.linalg.norm(error, axis=1)
+        speed = self.guidance_speed * np.minimum(1.0, self.course_left / GUIDANCE_SLOWDOWN)
+        guide = error * (speed / np.maximum(distance, 1e-9))[:, None]
         return {
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
@@ -230,6 +257,7 @@ class WaypointTask(Task):
             "course": np.clip(1.0 - self.course_left / self._course_length, 0.0, 1.0),
             "final_heading": done * 0.5 * (1.0 + cos_gap),
             "final_heading_precision": done * np.exp(-np.abs(np.arctan2(sin_gap, cos_gap)) / HEADING_PRECISION_SCALE),
+            "guidance": np.minimum(np.linalg.norm(self.sim.velocity_world - guide, axis=1), GUIDANCE_ERROR_CAP),
         }
 
     def success(self, error, rate):
