@@ -72,7 +72,7 @@ multirotor_gym/WindHover-v0:
 
 # multirotor_gym/Waypoint-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Waypoint-v0:
-  n_timesteps: 20000000
+  n_timesteps: 40000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
@@ -84,20 +84,34 @@ multirotor_gym/Waypoint-v0:
   policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.5)
   env_kwargs:
     observation_frame: heading
+    action: rotor_speed
+    randomize: 0.2
+    obs_noise:
+    - 0.0
+    - 0.01
+    wind: light
     reward_weights:
       heading: 0.5
       heading_precision: 0.3
       progress: -30.0
       course: -3.0
+      guidance: 0.3
   vec_env_wrapper:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
+        action: rotor_speed
+        randomize: 0.2
+        obs_noise:
+        - 0.0
+        - 0.01
+        wind: light
         reward_weights:
           heading: 0.5
           heading_precision: 0.3
           progress: -30.0
           course: -3.0
+          guidance: 0.3
 
 # multirotor_gym/Trajectory-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Trajectory-v0:
