@@ -30,8 +30,8 @@ end, 0-1 %; docs/experiments.md, stop 23). ``guidance`` (off by default) charges
 min(|v - v_g|, 5 m/s), v_g a velocity toward the current waypoint at ``guidance_speed``
 (1.5 m/s) that slows in proportion within the last metre of the course: circling a
 waypoint or parking beside it, which progress and approach leave free, then costs. The
-position and precision bonuses are on the course left so that reaching a waypoint (the target jumps 3-5 m
-away) never costs bonus.
+position and precision bonuses are on the course left so that reaching a waypoint (the
+target jumps 3-5 m away) never costs bonus.
 Success: every waypoint reached, and at the final step within 0.3 m of the
 last with the heading within 5 deg of the heading reference (north, the yaw of
 `reference()` and of the reward's heading term).
@@ -45,7 +45,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from multirotor_gym.envs.base import MultirotorEnv
-from multirotor_gym.envs.core import HEADING_PRECISION_SCALE, Task, check_number, initial_state_near_hover
+from multirotor_gym.envs.core import (
+    HEADING_PRECISION_SCALE,
+    PENALTY_CAPS,
+    Task,
+    check_number,
+    initial_state_near_hover,
+)
 from multirotor_gym.envs.options import EnvOptions
 from multirotor_gym.envs.vector import MultirotorVectorEnv
 from multirotor_gym.layout import Field
@@ -78,8 +84,6 @@ APPROACH_SCALE = 0.5
 APPROACH_LOSS_CAP = 0.25
 #: Course left [m] within which the guidance velocity slows down in proportion.
 GUIDANCE_SLOWDOWN = 1.0
-#: Largest speed error [m/s] the guidance term charges (as the common velocity term's cap).
-GUIDANCE_ERROR_CAP = 5.0
 
 
 class WaypointTask(Task):
@@ -98,7 +102,7 @@ class WaypointTask(Task):
         "guidance": 0.0,
         "velocity": 0.02,
     }
-    penalty_caps = {"guidance": GUIDANCE_ERROR_CAP}
+    penalty_caps = {"guidance": PENALTY_CAPS["velocity"]}  # the common velocity term's cap
     observation_blocks = (
         Field(
             "waypoints_ahead",
@@ -169,6 +173,8 @@ class WaypointTask(Task):
         self._progress = np.zeros(B)
         self._potential = np.zeros(B)
         self._approach = np.zeros(B)
+        self._error = np.zeros((B, 3))  # to the current waypoint, as of the last advance()
+        self._distance = np.zeros(B)
 
     def block_sizes(self):
         return {"L": self.lookahead}
@@ -213,8 +219,10 @@ class WaypointTask(Task):
         rows = np.arange(self.sim.num_envs)
         self.target[:] = self.waypoints[rows, np.minimum(self.current, self.num_waypoints - 1)]
         # Course left: to the current waypoint, then along the legs. It does not jump
-        # when a waypoint is reached (the target moves on by exactly one leg).
-        distance = np.linalg.norm(self.position_error(), axis=1)
+        # when a waypoint is reached (the target moves on by exactly one leg). The error to
+        # the current waypoint is kept for reward_terms (the vehicle does not move between).
+        self._error = self.position_error()
+        distance = self._distance = np.linalg.norm(self._error, axis=1)
         left = distance + self.bonus_offset()
         self._progress = self.course_left - left
         self.course_left = left
@@ -246,10 +254,8 @@ class WaypointTask(Task):
         # Guidance (ours): a velocity toward the current waypoint, full speed until the last
         # metre of the course, so that circling a waypoint or parking beside it costs what
         # flying at it does not (progress and approach pay only for the distance closed).
-        error = self.position_error()
-        distance = np.linalg.norm(error, axis=1)
         speed = self.guidance_speed * np.minimum(1.0, self.course_left / GUIDANCE_SLOWDOWN)
-        guide = error * (speed / np.maximum(distance, 1e-9))[:, None]
+        guide = self._error * (speed / np.maximum(self._distance, 1e-9))[:, None]
         return {
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
@@ -257,7 +263,7 @@ class WaypointTask(Task):
             "course": np.clip(1.0 - self.course_left / self._course_length, 0.0, 1.0),
             "final_heading": done * 0.5 * (1.0 + cos_gap),
             "final_heading_precision": done * np.exp(-np.abs(np.arctan2(sin_gap, cos_gap)) / HEADING_PRECISION_SCALE),
-            "guidance": np.minimum(np.linalg.norm(self.sim.velocity_world - guide, axis=1), GUIDANCE_ERROR_CAP),
+            "guidance": np.minimum(np.linalg.norm(self.sim.velocity_world - guide, axis=1), PENALTY_CAPS["velocity"]),
         }
 
     def success(self, error, rate):
