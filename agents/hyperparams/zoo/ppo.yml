@@ -63,12 +63,20 @@ multirotor_gym/WindHover-v0:
     observation_frame: heading
     error_integral: 2.0
     action: rotor_speed
+    randomize: 0.2
+    obs_noise:
+    - 0.0
+    - 0.01
   vec_env_wrapper:
   - multirotor_gym.training.zoo.native_vec_env:
       env_kwargs:
         observation_frame: heading
         error_integral: 2.0
         action: rotor_speed
+        randomize: 0.2
+        obs_noise:
+        - 0.0
+        - 0.01
 
 # multirotor_gym/Waypoint-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/Waypoint-v0:
