@@ -178,6 +178,11 @@ multirotor_gym/ForwardFlight-v0:
     observation_frame: heading
     error_integral: 2.0
     error_integral_radius: 0.5
+    action: rotor_speed
+    randomize: 0.2
+    obs_noise:
+    - 0.0
+    - 0.01
     reward_weights:
       heading_precision: 0.3
   vec_env_wrapper:
@@ -186,5 +191,10 @@ multirotor_gym/ForwardFlight-v0:
         observation_frame: heading
         error_integral: 2.0
         error_integral_radius: 0.5
+        action: rotor_speed
+        randomize: 0.2
+        obs_noise:
+        - 0.0
+        - 0.01
         reward_weights:
           heading_precision: 0.3
