@@ -212,17 +212,21 @@ class WaypointTask(Task):
         return states
 
     def advance(self):
-        reached = np.linalg.norm(self.position_error(), axis=1) < self.reach_radius
-        moving = reached & (self.current < self.num_waypoints)
+        error = self.position_error()
+        distance = np.linalg.norm(error, axis=1)
+        moving = (distance < self.reach_radius) & (self.current < self.num_waypoints)
         self._reached = moving.astype(float)
-        self.current[moving] += 1
-        rows = np.arange(self.sim.num_envs)
-        self.target[:] = self.waypoints[rows, np.minimum(self.current, self.num_waypoints - 1)]
+        if moving.any():
+            # Only the envs that reached their waypoint get a new target and error.
+            rows = np.flatnonzero(moving)
+            self.current[rows] += 1
+            self.target[rows] = self.waypoints[rows, np.minimum(self.current[rows], self.num_waypoints - 1)]
+            error[rows] = self.target[rows] - self.sim.position[rows]
+            distance[rows] = np.linalg.norm(error[rows], axis=1)
+        # Kept for reward_terms (the vehicle does not move in between).
+        self._error, self._distance = error, distance
         # Course left: to the current waypoint, then along the legs. It does not jump
-        # when a waypoint is reached (the target moves on by exactly one leg). The error to
-        # the current waypoint is kept for reward_terms (the vehicle does not move between).
-        self._error = self.position_error()
-        distance = self._distance = np.linalg.norm(self._error, axis=1)
+        # when a waypoint is reached (the target moves on by exactly one leg).
         left = distance + self.bonus_offset()
         self._progress = self.course_left - left
         self.course_left = left
@@ -256,6 +260,7 @@ class WaypointTask(Task):
         # flying at it does not (progress and approach pay only for the distance closed).
         speed = self.guidance_speed * np.minimum(1.0, self.course_left / GUIDANCE_SLOWDOWN)
         guide = self._error * (speed / np.maximum(self._distance, 1e-9))[:, None]
+        guidance_gap = np.linalg.norm(self.sim.velocity_world - guide, axis=1)
         return {
             "waypoint": self._reached,
             "progress": np.maximum(self._progress, -PROGRESS_LOSS_CAP),
@@ -263,7 +268,7 @@ class WaypointTask(Task):
             "course": np.clip(1.0 - self.course_left / self._course_length, 0.0, 1.0),
             "final_heading": done * 0.5 * (1.0 + cos_gap),
             "final_heading_precision": done * np.exp(-np.abs(np.arctan2(sin_gap, cos_gap)) / HEADING_PRECISION_SCALE),
-            "guidance": np.minimum(np.linalg.norm(self.sim.velocity_world - guide, axis=1), PENALTY_CAPS["velocity"]),
+            "guidance": np.minimum(guidance_gap, self.penalty_caps["guidance"]),
         }
 
     def success(self, error, rate):
