@@ -49,7 +49,7 @@ multirotor_gym/Hover-v0:
 
 # multirotor_gym/WindHover-v0: --eval-freq 1000000 --eval-episodes 64 --n-eval-envs 64
 multirotor_gym/WindHover-v0:
-  n_timesteps: 20000000
+  n_timesteps: 17000000
   policy: MlpPolicy
   n_envs: 256
   normalize: true
@@ -173,7 +173,7 @@ multirotor_gym/ForwardFlight-v0:
   n_epochs: 5
   gamma: 0.99
   learning_rate: 0.0003
-  policy_kwargs: dict(net_arch=[128, 128], log_std_init=-2.5)
+  policy_kwargs: dict(net_arch=[64, 64], log_std_init=-2.5)
   env_kwargs:
     observation_frame: heading
     error_integral: 2.0
