@@ -221,7 +221,7 @@ class WaypointTask(Task):
             rows = np.flatnonzero(moving)
             self.current[rows] += 1
             self.target[rows] = self.waypoints[rows, np.minimum(self.current[rows], self.num_waypoints - 1)]
-            error[rows] = self.target[rows] - self.sim.position[rows]
+            error = self.position_error()
             distance[rows] = np.linalg.norm(error[rows], axis=1)
         # Kept for reward_terms (the vehicle does not move in between).
         self._error, self._distance = error, distance
